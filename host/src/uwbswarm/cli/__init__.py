@@ -19,6 +19,9 @@ SUBCOMMAND_MODULES = (
     "uwbswarm.cli.localize_cmd",
     "uwbswarm.cli.plan_cmd",
     "uwbswarm.cli.sim_cmd",
+    "uwbswarm.cli.host_cmd",
+    "uwbswarm.cli.replay_cmd",
+    "uwbswarm.cli.plot_cmd",
 )
 
 
