@@ -1,0 +1,424 @@
+"""The daemon's link to its UWB board: transports, the connect handshake, requests and acks.
+
+A transport moves whole messages (serial: COBS frames over pyserial; CAN: python-can through
+uwbswarm_protocol.can_link). `BoardLink` sits on one and runs the life of the connection, driven
+by `poll(now_s)` with the time passed in:
+
+    connecting -> waiting_hello -> configuring -> ready
+         ^              |               |           |  (silent, wrong_spec, wrong_node: stays
+         +--- reopen every REOPEN_S on an I/O error ---+   down and says why in `problem`)
+
+On a hello it checks protocol version and spec hash (the decoder refuses a board of another spec
+in plain words), then the node id, and applies the configured radio settings when they differ
+from the board's, confirmed by the board's next hello. Every frame in and out is handed to
+`on_frame` (the daemon logs them); a frame that fails its checks is counted and never used.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from uwbswarm_protocol import (
+    Ack,
+    AckStatus,
+    Config,
+    ConfigSet,
+    ErrorCode,
+    Frame,
+    FrameDecoder,
+    FrameError,
+    Hello,
+    HelloRequest,
+    encode_frame,
+    message_spec,
+)
+
+REOPEN_S = 1.0  # how often a link that failed is tried again
+HELLO_REQUEST_EVERY_S = 0.5
+ACK_TIMEOUT_S = 1.0
+CONFIG_ATTEMPTS = 3
+
+FrameHook = Callable[[str, float, bytes | None, Any, str | None], None]
+"""on_frame(direction "rx"|"tx", now_s, raw frame bytes or None, message or None, error or None)"""
+
+
+class Transport(Protocol):
+    """Moves whole messages to and from one board."""
+
+    name: str
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def receive(self) -> list[tuple[bytes | None, Any | FrameError]]:
+        """What has arrived (non-blocking): (raw bytes when the link has them, message or error).
+        Raises OSError when the link is gone."""
+        ...
+
+    def send(self, message: Any) -> tuple[int, bytes | None]:
+        """Send one message; returns (the seq the board's ack names, raw bytes when serial)."""
+        ...
+
+
+class SerialTransport:
+    """A serial device or pty through pyserial: COBS frames with CRC-32C (protocol/SPEC.md)."""
+
+    def __init__(self, path: str, baud: int = 921600) -> None:
+        self.name = f"serial {path}"
+        self.path = path
+        self.baud = baud
+        self._port: Any = None
+        self._decoder = FrameDecoder(expect_direction="board_to_host", check_identity=True)
+        self._seq = 0
+
+    def open(self) -> None:
+        import serial
+
+        self.close()
+        self._decoder = FrameDecoder(expect_direction="board_to_host", check_identity=True)
+        try:
+            self._port = serial.serial_for_url(self.path, baudrate=self.baud, timeout=0, write_timeout=1.0)
+        except (serial.SerialException, ValueError) as error:
+            raise OSError(str(error)) from None
+
+    def close(self) -> None:
+        if self._port is not None:
+            with contextlib.suppress(Exception):
+                self._port.close()
+            self._port = None
+
+    def receive(self) -> list[tuple[bytes | None, Any | FrameError]]:
+        import serial
+
+        if self._port is None:
+            raise OSError(f"{self.name} is not open")
+        try:
+            data = self._port.read(65536)
+        except serial.SerialException as error:
+            raise OSError(str(error)) from None
+        out: list[tuple[bytes | None, Any | FrameError]] = []
+        for item in self._decoder.feed(data or b""):
+            if isinstance(item, Frame):
+                # The encoding is canonical (COBS, fixed layouts, exact payloads), so the frame's
+                # bytes on the wire are its re-encoding.
+                out.append((encode_frame(item.message, item.seq), item.message))
+            else:
+                out.append((item.raw, item))
+        return out
+
+    def send(self, message: Any) -> tuple[int, bytes | None]:
+        import serial
+
+        if self._port is None:
+            raise OSError(f"{self.name} is not open")
+        seq = self._seq
+        self._seq = (self._seq + 1) & 0xFF
+        raw = encode_frame(message, seq)
+        try:
+            self._port.write(raw)
+        except (serial.SerialException, serial.SerialTimeoutException) as error:
+            raise OSError(str(error)) from None
+        return seq, raw
+
+
+class CanTransport:
+    """CAN or CAN FD through python-can (SocketCAN on the Pi, any python-can interface elsewhere)."""
+
+    def __init__(self, channel: str, *, node_id: int, interface: str = "socketcan", fd: bool = False,
+                 bitrate: int | None = None, data_bitrate: int | None = None,
+                 clock_us: Callable[[], int] | None = None) -> None:
+        self.name = f"CAN {interface}:{channel} node {node_id}"
+        self.channel = channel
+        self.node_id = node_id
+        self.interface = interface
+        self.fd = fd
+        self.bitrate = bitrate
+        self.data_bitrate = data_bitrate
+        self.clock_us = clock_us or (lambda: 0)
+        self._bus: Any = None
+        self._link: Any = None
+        self._errors_seen = 0
+
+    def open(self) -> None:
+        import can
+        from uwbswarm_protocol.can_link import CanLink
+
+        self.close()
+        kwargs: dict[str, Any] = {"interface": self.interface, "channel": self.channel, "fd": self.fd}
+        if self.bitrate is not None:
+            kwargs["bitrate"] = self.bitrate
+        if self.data_bitrate is not None:
+            kwargs["data_bitrate"] = self.data_bitrate
+        try:
+            self._bus = can.Bus(**kwargs)
+        except (can.CanError, ValueError, ImportError) as error:
+            raise OSError(f"{self.name}: {error}") from None
+        self._link = CanLink(self._bus, node_id=self.node_id, fd=self.fd, clock_us=self.clock_us)
+        self._errors_seen = 0
+
+    def close(self) -> None:
+        if self._bus is not None:
+            with contextlib.suppress(Exception):
+                self._bus.shutdown()
+        self._bus = None
+        self._link = None
+
+    def receive(self) -> list[tuple[bytes | None, Any | FrameError]]:
+        import can
+
+        if self._link is None:
+            raise OSError(f"{self.name} is not open")
+        out: list[tuple[bytes | None, Any | FrameError]] = []
+        try:
+            for item in self._link.receive(0.0):
+                out.append((None, item.message))
+        except can.CanError as error:
+            raise OSError(f"{self.name}: {error}") from None
+        errors = self._link.errors
+        for error in errors[self._errors_seen:]:
+            out.append((None, FrameError(error.code, error.detail, b"")))
+        self._errors_seen = len(errors)
+        return out
+
+    def send(self, message: Any) -> tuple[int, bytes | None]:
+        import can
+
+        if self._link is None:
+            raise OSError(f"{self.name} is not open")
+        try:
+            return self._link.send(message), None
+        except can.CanError as error:
+            raise OSError(f"{self.name}: {error}") from None
+
+
+@dataclass
+class PendingRequest:
+    msg_name: str
+    msg_id: int
+    seq: int
+    sent_s: float
+
+
+@dataclass
+class BoardCounters:
+    frames_rx: int = 0
+    frames_tx: int = 0
+    frames_rejected: int = 0
+    acks_failed: int = 0
+    acks_timed_out: int = 0
+    reopens: int = 0
+    rejected_by_code: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class BoardEvent:
+    """Something about the link the daemon shows and logs: kind and plain words."""
+
+    kind: str  # connected, ready, configured, wrong_spec, wrong_node, silent, lost, ack_failed, ...
+    text: str
+
+
+class BoardLink:
+    """One board, from connect to ready and back again when it goes away."""
+
+    def __init__(self, transport: Transport, *, node_id: int, radio: Config | None = None,
+                 hello_timeout_s: float = 3.0, silent_after_s: float = 1.0,
+                 on_frame: FrameHook | None = None) -> None:
+        self.transport = transport
+        self.node_id = node_id
+        self.radio = radio
+        self.hello_timeout_s = hello_timeout_s
+        self.silent_after_s = silent_after_s
+        self.on_frame = on_frame
+        self.state = "connecting"
+        self.problem = ""
+        self.hello: Hello | None = None
+        self.counters = BoardCounters()
+        self.pending: dict[tuple[int, int], PendingRequest] = {}  # by (msg_id, seq)
+        self.last_rx_s: float | None = None
+        self._next_open_s = float("-inf")
+        self._next_hello_request_s = float("-inf")
+        self._state_since_s = 0.0
+        self._config_attempts = 0
+        self._config_sent_seq: int | None = None
+        self._events: list[BoardEvent] = []
+
+    # ------------------------------------------------------------------ public
+
+    @property
+    def ready(self) -> bool:
+        return self.state == "ready"
+
+    def poll(self, now_s: float) -> tuple[list[Any], list[BoardEvent]]:
+        """Advance the link; returns the board's messages received (ready or not) and events."""
+        messages: list[Any] = []
+        if self.state == "connecting":
+            self._try_open(now_s)
+        if self.state != "connecting":
+            try:
+                received = self.transport.receive()
+            except OSError as error:
+                self._lost(now_s, f"{self.transport.name}: {error}")
+                received = []
+            for raw, item in received:
+                self.last_rx_s = now_s
+                if isinstance(item, FrameError):
+                    self._rejected(now_s, raw, item)
+                    continue
+                self.counters.frames_rx += 1
+                if self.on_frame is not None:
+                    self.on_frame("rx", now_s, raw, item, None)
+                self._take(now_s, item)
+                messages.append(item)
+            self._timers(now_s)
+        events, self._events = self._events, []
+        return messages, events
+
+    def send(self, message: Any, now_s: float) -> int | None:
+        """Send a request; its ack is matched by seq. None when the link is down."""
+        if self.state == "connecting":
+            return None
+        try:
+            seq, raw = self.transport.send(message)
+        except OSError as error:
+            self._lost(now_s, f"{self.transport.name}: {error}")
+            return None
+        self.counters.frames_tx += 1
+        if self.on_frame is not None:
+            self.on_frame("tx", now_s, raw, message, None)
+        spec = message_spec(message)
+        self.pending[(spec.msg_id, seq)] = PendingRequest(spec.name, spec.msg_id, seq, now_s)
+        return seq
+
+    def close(self) -> None:
+        self.transport.close()
+        self.state = "connecting"
+
+    # ------------------------------------------------------------------ internals
+
+    def _event(self, kind: str, text: str) -> None:
+        self._events.append(BoardEvent(kind, text))
+
+    def _set_state(self, state: str, now_s: float, problem: str = "") -> None:
+        self.state = state
+        self.problem = problem
+        self._state_since_s = now_s
+
+    def _try_open(self, now_s: float) -> None:
+        if now_s < self._next_open_s:
+            return
+        self._next_open_s = now_s + REOPEN_S
+        try:
+            self.transport.open()
+        except OSError as error:
+            if self.problem != str(error):
+                self._event("open_failed", f"cannot open {self.transport.name}: {error}; retrying every "
+                            f"{REOPEN_S:g} s")
+            self.problem = str(error)
+            return
+        self.counters.reopens += 1
+        self.pending.clear()
+        self.hello = None
+        self.last_rx_s = now_s
+        self._config_attempts = 0
+        self._config_sent_seq = None
+        self._set_state("waiting_hello", now_s)
+        self._next_hello_request_s = float("-inf")
+        self._event("connected", f"opened {self.transport.name}; waiting for the board's hello")
+
+    def _lost(self, now_s: float, why: str) -> None:
+        self.transport.close()
+        self._set_state("connecting", now_s, why)
+        self._next_open_s = now_s + REOPEN_S
+        self._event("lost", f"board link lost ({why}); reopening every {REOPEN_S:g} s")
+
+    def _rejected(self, now_s: float, raw: bytes | None, error: FrameError) -> None:
+        self.counters.frames_rejected += 1
+        name = error.code.name.lower()
+        self.counters.rejected_by_code[name] = self.counters.rejected_by_code.get(name, 0) + 1
+        if self.on_frame is not None:
+            self.on_frame("rx", now_s, raw, None, f"{name}: {error.detail}")
+        if error.code is ErrorCode.UNSUPPORTED_VERSION and self.state != "wrong_spec":
+            self._set_state("wrong_spec", now_s, error.detail)
+            self._event("wrong_spec", error.detail)
+
+    def _take(self, now_s: float, message: Any) -> None:
+        if isinstance(message, Hello):
+            self._on_hello(now_s, message)
+        elif isinstance(message, Ack):
+            request = self.pending.pop((message.request_msg_id, message.request_seq), None)
+            if request is None:
+                return
+            if message.status is not AckStatus.OK:
+                self.counters.acks_failed += 1
+                self._event("ack_failed", f"the board refused {request.msg_name}: "
+                            f"{message.status.name.lower()} {message.detail}".rstrip())
+                if request.msg_id == ConfigSet.MSG_ID and request.seq == self._config_sent_seq:
+                    self._set_state("configuring", now_s, f"the board refused the configuration: "
+                                    f"{message.status.name.lower()} {message.detail}".rstrip())
+
+    def _on_hello(self, now_s: float, hello: Hello) -> None:
+        self.hello = hello
+        if self.state in ("wrong_spec",):
+            # the decoder passed it, so the board now speaks our spec (reflashed)
+            self._event("identity_ok", "the board now speaks this host's protocol")
+        board_id = hello.config.node_id
+        wanted = self._wanted_config(hello.config)
+        if self.radio is None and board_id != self.node_id:
+            problem = (f"the board says it is node {board_id}, the configuration says node {self.node_id}: "
+                       "set board.radio in the config to reconfigure it, or fix drone.node_id")
+            if self.state != "wrong_node":
+                self._set_state("wrong_node", now_s, problem)
+                self._event("wrong_node", problem)
+            return
+        if wanted is not None and hello.config != wanted:
+            if self._config_sent_seq is None or (ConfigSet.MSG_ID, self._config_sent_seq) not in self.pending:
+                if self._config_attempts >= CONFIG_ATTEMPTS:
+                    if self.state != "config_failed":
+                        self._set_state("config_failed", now_s, f"the board kept its configuration after "
+                                        f"{CONFIG_ATTEMPTS} attempts: {self.problem}")
+                        self._event("config_failed", self.problem)
+                    return
+                self._config_attempts += 1
+                self._set_state("configuring", now_s, self.problem)
+                self._config_sent_seq = self.send(ConfigSet(config=wanted), now_s)
+                self._event("configuring", "applying the configured radio settings "
+                            f"(attempt {self._config_attempts})")
+            return
+        if self.state != "ready":
+            self._set_state("ready", now_s)
+            self._event("ready", f"board node {board_id} ready (firmware {hello.fw_version}, protocol "
+                        f"{hello.proto_major}.{hello.proto_minor}, spec hash 0x{hello.spec_hash:08x})")
+
+    def _wanted_config(self, current: Config) -> Config | None:
+        if self.radio is None:
+            return None
+        return dataclasses.replace(self.radio, node_id=self.node_id)
+
+    def _timers(self, now_s: float) -> None:
+        for key, request in list(self.pending.items()):
+            if now_s - request.sent_s > ACK_TIMEOUT_S:
+                del self.pending[key]
+                self.counters.acks_timed_out += 1
+                if request.msg_name != "set_state":
+                    self._event("ack_timeout", f"no ack for {request.msg_name} within {ACK_TIMEOUT_S:g} s")
+        if self.state in ("waiting_hello", "configuring") and now_s >= self._next_hello_request_s:
+            self._next_hello_request_s = now_s + HELLO_REQUEST_EVERY_S
+            self.send(HelloRequest(), now_s)
+        if self.state == "waiting_hello" and now_s - self._state_since_s > self.hello_timeout_s:
+            self._set_state("waiting_hello", now_s,
+                            f"no hello from the board within {self.hello_timeout_s:g} s")
+            self._event("no_hello", f"no hello from the board within {self.hello_timeout_s:g} s of "
+                        "opening the link; is it powered and flashed?")
+        quiet_s = now_s - self.last_rx_s if self.last_rx_s is not None else 0.0
+        if self.state == "ready" and quiet_s > self.silent_after_s:
+            self._set_state("silent", now_s, f"the board has sent nothing for {now_s - self.last_rx_s:.1f} s")
+            self._event("silent", self.problem)
+        if self.state == "silent" and quiet_s <= self.silent_after_s:
+            self._set_state("ready", now_s)
+            self._event("ready", "the board is talking again")

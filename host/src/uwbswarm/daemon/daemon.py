@@ -1,0 +1,510 @@
+"""The drone daemon: board link in, flight controller out, a control loop between, all logged.
+
+`Daemon.step(now_s)` is the whole of it, with the time passed in (the realtime runner passes the
+monotonic clock; emulation passes the scheduler's virtual time, so a closed-loop run is
+reproducible). Each step reads what the board and the flight controller sent; at the control
+rate it localizes the swarm from the fresh ranges, decides where this drone goes (the active
+formation plan, else its hover point) and sends the setpoint — or, when the data is stale,
+brakes and holds on the flight controller's own estimate, and lands when it stays stale.
+Every ranging report the board sends is answered with this drone's state for the board to
+broadcast.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from uwbswarm.formation import Plan
+from uwbswarm.geodesy import GeodeticOrigin, enu_to_wgs84, wgs84_to_enu
+from uwbswarm_protocol import (
+    CommandKind,
+    CommandReceived,
+    DroneState,
+    GpsFix,
+    HealthFlags,
+    Hello,
+    Log,
+    PeerStates,
+    RangingReport,
+    RelayedRanges,
+    SetState,
+    TimeSync,
+)
+
+from .board_link import BoardLink
+from .commands import Command, CommandError, decode_command
+from .control import Estimate, Guidance, SwarmEstimator, Watchdog
+from .range_table import RangeTable
+
+PEER_STATE_MAX_AGE_S = 1.0
+FC_TELEMETRY_MAX_AGE_S = 1.0
+
+
+class Recorder(Protocol):
+    def write(self, topic: str, now_s: float, message: dict[str, Any]) -> None: ...
+
+    def maybe_flush(self, now_s: float) -> None: ...
+
+
+@dataclass(frozen=True)
+class DaemonSettings:
+    node_id: int
+    origin: GeodeticOrigin
+    anchors_enu_m: dict[int, tuple[float, float, float]]
+    role: str = "drone"                 # "drone" | "ground_station"
+    control_rate_hz: float = 10.0
+    setpoint_rate_hz: float = 10.0
+    max_data_age_s: float = 0.5
+    land_after_stale_s: float = 5.0
+    position_source: str = "gps"        # "gps" | "uwb" (external navigation)
+    external_nav_rate_hz: float = 10.0
+    altitude_sigma_m: float = 0.3
+    guidance_time_constant_s: float = 2.0
+
+
+@dataclass
+class Mission:
+    phase: str = "ground"               # ground, taking_off, airborne, landing, landed
+    hover_enu_m: NDArray[np.float64] | None = None
+    plan: Plan | None = None
+    plan_row: int = -1
+    plan_id: int = 0
+    home_up_m: float = 0.0
+    last_command_seq: int = 0
+    operation: Any = None
+    hold_fc_enu_m: NDArray[np.float64] | None = None
+
+
+@dataclass
+class Events:
+    items: list[tuple[float, str, str]] = field(default_factory=list)
+
+    def add(self, now_s: float, level: str, text: str) -> None:
+        self.items.append((now_s, level, text))
+
+
+def _finite(value: float | None) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def _clamp_i16(value: float) -> int:
+    return max(-32768, min(32767, round(value)))
+
+
+class Daemon:
+    def __init__(self, settings: DaemonSettings, board: BoardLink, fc: Any | None = None,
+                 recorder: Recorder | None = None) -> None:
+        from .timebase import TimeBase
+
+        self.settings = settings
+        self.board = board
+        self.fc = fc
+        self.recorder = recorder
+        self.table = RangeTable(settings.node_id)
+        self.timebase = TimeBase()
+        self.estimator = SwarmEstimator(settings.node_id, {k: np.asarray(v) for k, v in
+                                                           settings.anchors_enu_m.items()},
+                                        altitude_sigma_m=settings.altitude_sigma_m)
+        self.guidance = Guidance(settings.guidance_time_constant_s)
+        self.watchdog = Watchdog(land_after_stale_s=settings.land_after_stale_s)
+        self.mission = Mission()
+        self.events = Events()
+        self.estimate: Estimate | None = None
+        self.last_setpoint: dict[str, Any] | None = None
+        self.cycles = 0
+        self.setpoints_sent = 0
+        self.stale_setpoints_refused = 0
+        self.latencies_s: list[float] = []     # range arrival -> setpoint using it
+        self._next_cycle_s = float("-inf")
+        self._next_setpoint_s = float("-inf")
+        self._next_extnav_s = float("-inf")
+        self._newest_range_arrival_s: float | None = None
+        self._origin_requested = False
+        self._extnav_resets = 0
+        self._last_own_ranges: dict[int, float] = {}
+        board.on_frame = self._on_board_frame
+
+    # ------------------------------------------------------------------ logging
+
+    def log(self, topic: str, now_s: float, message: dict[str, Any]) -> None:
+        if self.recorder is not None:
+            self.recorder.write(topic, now_s, message)
+
+    def event(self, now_s: float, level: str, text: str) -> None:
+        self.events.add(now_s, level, text)
+        self.log("/events", now_s, {"level": level, "message": text,
+                                    "name": f"drone-{self.settings.node_id}"})
+
+    def _on_board_frame(self, direction: str, now_s: float, raw: bytes | None, message: Any,
+                        error: str | None) -> None:
+        if self.recorder is None:
+            return
+        from uwbswarm_protocol.dicts import message_to_dict
+
+        name = type(message).__name__ if message is not None else None
+        fields = message_to_dict(message) if message is not None else None
+        self.log(f"/board/{direction}", now_s, {"raw_hex": raw.hex() if raw else "", "message": name,
+                                                "fields": fields, "error": error})
+
+    # ------------------------------------------------------------------ commands
+
+    def takeoff(self, altitude_m: float, now_s: float) -> None:
+        if self.fc is None:
+            self.event(now_s, "warning", "takeoff refused: this node has no flight controller")
+            return
+        if self.mission.phase not in ("ground", "landed"):
+            self.event(now_s, "warning", f"takeoff ignored: the drone is {self.mission.phase}")
+            return
+        if self.estimate is not None and self.estimate.own_enu_m is not None:
+            self.mission.home_up_m = float(self.estimate.own_enu_m[2])
+        self.mission.operation = self.fc.takeoff(altitude_m, now_s)
+        self.mission.phase = "taking_off"
+        self.mission.hover_enu_m = None
+        self.event(now_s, "info", f"taking off to {altitude_m:g} m")
+        self._takeoff_alt_m = altitude_m
+
+    def land(self, now_s: float, why: str = "commanded") -> None:
+        if self.fc is None or self.mission.phase in ("landing", "landed", "ground"):
+            return
+        self.mission.operation = self.fc.land(now_s)
+        self.mission.phase = "landing"
+        self.mission.plan = None
+        self.event(now_s, "warning" if why != "commanded" else "info", f"landing ({why})")
+
+    def hold(self, now_s: float) -> None:
+        """Stop and hover where the drone is (in the UWB frame)."""
+        self.mission.plan = None
+        if self.estimate is not None and self.estimate.own_enu_m is not None:
+            self.mission.hover_enu_m = self.estimate.own_enu_m.copy()
+        self.event(now_s, "info", "holding position")
+
+    def follow_plan(self, plan: Plan, node_ids: Sequence[int], now_s: float, plan_id: int = 0) -> None:
+        """Fly this drone's row of `plan` (rows in the order of node_ids), timed in swarm time."""
+        if self.settings.node_id not in node_ids:
+            self.event(now_s, "warning", f"plan {plan_id} has no place for node {self.settings.node_id}")
+            return
+        row = list(node_ids).index(self.settings.node_id)
+        self.mission.plan, self.mission.plan_row, self.mission.plan_id = plan, row, plan_id
+        targets = plan.targets_enu
+        self.log("/plan", now_s, {"plan_id": plan_id, "start_swarm_s": plan.start_time_s,
+                                  "duration_s": plan.duration_s, "node_ids": list(node_ids),
+                                  "targets_enu_m": targets.tolist(), "shape": str(plan.shape.name)
+                                  if hasattr(plan.shape, "name") else str(plan.shape)})
+        self.event(now_s, "info", f"following plan {plan_id} from swarm time {plan.start_time_s:.2f} s "
+                   f"({plan.duration_s:.1f} s, target {np.round(targets[row], 2).tolist()})")
+
+    def _on_command(self, now_s: float, received: CommandReceived) -> None:
+        try:
+            command = decode_command(received.kind, received.command_seq, received.origin_node,
+                                     bytes(received.body))
+        except CommandError as error:
+            self.event(now_s, "warning", f"command {received.command_seq} from node {received.origin_node} "
+                       f"refused: {error}")
+            return
+        behind = self.mission.last_command_seq - command.seq
+        if 0 <= behind < 30000 and self.mission.last_command_seq != 0:
+            return  # a relay's copy of a command already acted on
+        self.mission.last_command_seq = command.seq
+        self.log("/commands", now_s, {"kind": command.kind.name.lower(), "seq": command.seq,
+                                      "origin": command.origin_node,
+                                      "fields": {"altitude_m": command.altitude_m}})
+        self._act(now_s, command)
+
+    def _act(self, now_s: float, command: Command) -> None:
+        if command.kind is CommandKind.TAKEOFF and command.altitude_m is not None:
+            self.takeoff(command.altitude_m, now_s)
+        elif command.kind is CommandKind.HOLD:
+            self.hold(now_s)
+        elif command.kind in (CommandKind.LAND, CommandKind.RETURN_AND_LAND):
+            self.land(now_s)
+
+    # ------------------------------------------------------------------ the step
+
+    def step(self, now_s: float) -> None:
+        messages, board_events = self.board.poll(now_s)
+        for ev in board_events:
+            level = "info" if ev.kind in ("connected", "ready", "configuring", "identity_ok") else "warning"
+            self.event(now_s, level, f"board: {ev.text}")
+        for message in messages:
+            self._on_board_message(now_s, message)
+        if self.fc is not None:
+            for fc_event in self.fc.poll(now_s):
+                self.event(now_s, getattr(fc_event, "level", "info"),
+                           f"flight controller: {getattr(fc_event, 'text', fc_event)}")
+            self._follow_operation(now_s)
+        if now_s >= self._next_cycle_s:
+            self._next_cycle_s = max(self._next_cycle_s + 1.0 / self.settings.control_rate_hz, now_s)
+            self._cycle(now_s)
+        if self.recorder is not None:
+            self.recorder.maybe_flush(now_s)
+
+    def _on_board_message(self, now_s: float, message: Any) -> None:
+        if isinstance(message, TimeSync):
+            self.timebase.observe(message, now_s)
+        elif isinstance(message, RangingReport):
+            self.table.add_report(message)
+            if message.ranges:
+                self._newest_range_arrival_s = now_s
+            self._send_state(now_s)
+        elif isinstance(message, RelayedRanges):
+            self.table.add_relayed(message)
+        elif isinstance(message, PeerStates):
+            self.table.add_peer_states(message)
+        elif isinstance(message, CommandReceived):
+            self._on_command(now_s, message)
+        elif isinstance(message, Log):
+            self.event(now_s, message.level.name.lower(), f"board log: {message.text}")
+        elif isinstance(message, Hello):
+            pass
+
+    # ------------------------------------------------------------------ flight controller
+
+    def _fc_fresh(self, now_s: float) -> bool:
+        if self.fc is None:
+            return False
+        telemetry = self.fc.telemetry
+        return (telemetry.heard_s is not None and now_s - telemetry.heard_s <= FC_TELEMETRY_MAX_AGE_S
+                and telemetry.lat_e7 is not None and (telemetry.lat_e7 != 0 or telemetry.lon_e7 != 0))
+
+    def _fc_enu(self) -> NDArray[np.float64] | None:
+        """The flight controller's own position estimate in the ENU frame (up from its relative
+        altitude above the take-off spot)."""
+        t = self.fc.telemetry if self.fc is not None else None
+        if t is None or t.lat_e7 is None or (t.lat_e7 == 0 and t.lon_e7 == 0) or t.alt_rel_m is None:
+            return None
+        e, n, _ = wgs84_to_enu([[t.lat_e7 * 1e-7, t.lon_e7 * 1e-7, self.settings.origin.height_m]],
+                               self.settings.origin)[0]
+        return np.array([e, n, self.mission.home_up_m + t.alt_rel_m])
+
+    def _follow_operation(self, now_s: float) -> None:
+        op = self.mission.operation
+        if op is None or op.state == "pending":
+            return
+        self.mission.operation = None
+        if self.mission.phase == "taking_off":
+            if op.state == "done":
+                self.mission.phase = "airborne"
+                self.event(now_s, "info", "airborne")
+            else:
+                self.mission.phase = "ground"
+                self.event(now_s, "error", f"takeoff failed: {op.reason}")
+        elif self.mission.phase == "landing":
+            if op.state == "done":
+                self.mission.phase = "landed"
+                self.event(now_s, "info", "landed")
+            else:
+                self.event(now_s, "error", f"landing not confirmed: {op.reason}")
+
+    def _send_state(self, now_s: float) -> None:
+        state = DroneState()
+        health = HealthFlags(0)
+        t = self.fc.telemetry if self.fc is not None else None
+        if t is not None and self.fc.link_ok(now_s):
+            health |= HealthFlags.FC_LINK_OK
+            if t.armed:
+                health |= HealthFlags.ARMED
+            if self.mission.phase in ("airborne", "taking_off", "landing"):
+                health |= HealthFlags.AIRBORNE
+            up = self.mission.home_up_m + (t.alt_rel_m or 0.0)
+            state.altitude_cm = max(-100000, min(1000000, round(up * 100)))
+            state.heading_cdeg = round((t.heading_deg or 0.0) % 360.0 * 100) % 36000
+            vn, ve, vd = (t.vel_ned_mps if t.vel_ned_mps is not None else (0.0, 0.0, 0.0))
+            state.vel_east_cmps, state.vel_north_cmps = _clamp_i16(ve * 100), _clamp_i16(vn * 100)
+            state.vel_up_cmps = _clamp_i16(-vd * 100)
+            fix = int(t.gps_fix or 0)
+            state.gps_fix = GpsFix(fix) if fix in GpsFix._value2member_map_ else GpsFix.NONE
+            if fix >= 3 and t.lat_e7 is not None:
+                state.lat_e7, state.lon_e7 = int(t.lat_e7), int(t.lon_e7)
+                state.gps_height_cm = round((t.alt_amsl_m or 0.0) * 100)
+            state.gps_hacc_cm = 65535 if t.gps_hacc_m is None else min(65534, round(t.gps_hacc_m * 100))
+            state.battery_pct = max(0, min(100, round(t.battery_pct if t.battery_pct is not None else 0)))
+            if t.battery_pct is not None and t.battery_pct < 20:
+                health |= HealthFlags.LOW_BATTERY
+        else:
+            state.gps_hacc_cm = 65535
+        if self.estimate is not None and self.estimate.ok:
+            health |= HealthFlags.POSITION_OK
+        if self.settings.position_source == "uwb":
+            health |= HealthFlags.GPS_DENIED
+        state.health = health
+        state.acked_command_seq = self.mission.last_command_seq
+        self.board.send(SetState(state=state), now_s)
+
+    # ------------------------------------------------------------------ the control cycle
+
+    def _altitudes(self, now_swarm_s: float, now_s: float) -> dict[int, float]:
+        out: dict[int, float] = {}
+        for node, peer in self.table.peers.items():
+            if now_swarm_s - peer.swarm_s <= PEER_STATE_MAX_AGE_S and node not in self.settings.anchors_enu_m:
+                out[node] = peer.state.altitude_cm * 0.01
+        if self._fc_fresh(now_s) and self.fc.telemetry.alt_rel_m is not None:
+            out[self.settings.node_id] = self.mission.home_up_m + self.fc.telemetry.alt_rel_m
+        return out
+
+    def _cycle(self, now_s: float) -> None:
+        self.cycles += 1
+        s = self.settings
+        if not self.board.ready:
+            fresh, why = False, f"board link {self.board.state}" + (f": {self.board.problem}"
+                                                                     if self.board.problem else "")
+            self.estimate = None
+        elif not self.timebase.synced:
+            fresh, why = False, "the board keeps no swarm time yet (not synced)"
+            self.estimate = None
+        else:
+            swarm_now = self.timebase.local_to_swarm_s(now_s)
+            snap = self.table.snapshot(swarm_now, s.max_data_age_s)
+            self.log("/ranges", now_s, {"node_ids": list(snap.node_ids),
+                                        "distance_m": _matrix(snap.distance_m),
+                                        "sigma_m": _matrix(snap.sigma_m), "age_s": _matrix(snap.age_s)})
+            estimate = self.estimator.estimate(snap, self._altitudes(swarm_now, now_s))
+            self.estimate = estimate
+            self._log_estimate(now_s, estimate)
+            fresh = estimate.ok and estimate.data_age_s <= s.max_data_age_s
+            why = estimate.why if not estimate.ok else (
+                "" if fresh else f"own ranges are {estimate.data_age_s:.2f} s old")
+        if self.fc is None or s.role == "ground_station":
+            self._status(now_s, fresh, why)
+            return
+        fc_enu = self._fc_enu()
+        if fresh and self.estimate is not None and self.estimate.own_enu_m is not None:
+            if fc_enu is not None and self._fc_fresh(now_s):
+                self.guidance.observe(now_s, fc_enu, self.estimate.own_enu_m)
+            self._external_nav(now_s, self.estimate)
+        airborne = self.mission.phase == "airborne"
+        change = self.watchdog.update(now_s, fresh, why) if airborne else None
+        if change == "hold":
+            self.mission.hold_fc_enu_m = fc_enu
+            self.event(now_s, "warning", f"holding on the flight controller's estimate: {why}")
+        elif change == "land":
+            self.land(now_s, f"data stale for more than {s.land_after_stale_s:g} s: {self.watchdog.why}")
+        elif change == "ok":
+            self.event(now_s, "info", "data fresh again; resuming")
+            self.mission.hold_fc_enu_m = None
+        if airborne:
+            self._fly(now_s, fresh, fc_enu)
+        elif not airborne and fresh:
+            self.watchdog.update(now_s, True, "")
+        self._status(now_s, fresh, why)
+
+    def _external_nav(self, now_s: float, estimate: Estimate) -> None:
+        if self.settings.position_source != "uwb" or self.fc is None or estimate.own_enu_m is None:
+            return
+        if not self._origin_requested:
+            o = self.settings.origin
+            self.fc.set_ekf_origin(round(o.lat_deg * 1e7), round(o.lon_deg * 1e7), o.height_m, now_s)
+            self._origin_requested = True
+        if now_s < self._next_extnav_s:
+            return
+        self._next_extnav_s = now_s + 1.0 / self.settings.external_nav_rate_hz
+        e, n, u = estimate.own_enu_m
+        # The FC's local frame: north, east, down from the EKF origin (= our ENU origin).
+        quality = max(1, min(100, round(100 - 50 * min(estimate.own_sigma_m, 2.0))))
+        self.fc.send_external_nav(now_s, (n, e, -u), None, quality, self._extnav_resets)
+
+    def _target(self, now_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        m = self.mission
+        if m.plan is not None and self.timebase.synced:
+            swarm_now = self.timebase.local_to_swarm_s(now_s)
+            positions, velocities = m.plan.state_at(swarm_now)
+            p, v = np.asarray(positions)[m.plan_row], np.asarray(velocities)[m.plan_row]
+            if swarm_now > m.plan.end_time_s:
+                m.hover_enu_m = np.asarray(m.plan.targets_enu)[m.plan_row].copy()
+                m.plan = None
+                self.event(now_s, "info", f"plan {m.plan_id} done; holding at its target")
+                return m.hover_enu_m, np.zeros(3)
+            return p, v
+        if m.hover_enu_m is None and self.estimate is not None and self.estimate.own_enu_m is not None:
+            m.hover_enu_m = self.estimate.own_enu_m.copy()
+            m.hover_enu_m[2] = m.home_up_m + getattr(self, "_takeoff_alt_m", m.hover_enu_m[2])
+        if m.hover_enu_m is None:
+            return None
+        return m.hover_enu_m, np.zeros(3)
+
+    def _fly(self, now_s: float, fresh: bool, fc_enu: NDArray[np.float64] | None) -> None:
+        if now_s < self._next_setpoint_s or self.mission.phase != "airborne":
+            return
+        self._next_setpoint_s = now_s + 1.0 / self.settings.setpoint_rate_hz
+        if self.watchdog.state == "hold" or not fresh:
+            hold = self.mission.hold_fc_enu_m if self.mission.hold_fc_enu_m is not None else fc_enu
+            if hold is None:
+                return
+            self.mission.hold_fc_enu_m = hold
+            self.stale_setpoints_refused += 1
+            self._send_setpoint(now_s, hold, None, reason=f"hold: {self.watchdog.why}")
+            return
+        target = self._target(now_s)
+        if target is None:
+            return
+        position, velocity = target
+        self._send_setpoint(now_s, self.guidance.to_fc(position), velocity, reason="plan"
+                            if self.mission.plan is not None else "hover")
+        if self.estimate is not None and self.estimate.own_enu_m is not None:
+            self.log("/formation/error", now_s, {
+                "error_m": float(np.linalg.norm(position - self.estimate.own_enu_m)),
+                "target_enu_m": position.tolist(), "estimate_enu_m": self.estimate.own_enu_m.tolist()})
+        if self._newest_range_arrival_s is not None:
+            self.latencies_s.append(now_s - self._newest_range_arrival_s)
+
+    def _send_setpoint(self, now_s: float, fc_enu_m: NDArray[np.float64],
+                       velocity_enu_mps: NDArray[np.float64] | None, *, reason: str) -> None:
+        assert self.fc is not None
+        lat, lon, _ = enu_to_wgs84(fc_enu_m, self.settings.origin)[0]
+        lat_e7, lon_e7 = round(lat * 1e7), round(lon * 1e7)
+        alt_rel_m = float(fc_enu_m[2] - self.mission.home_up_m)
+        vel_ned = None if velocity_enu_mps is None else (
+            float(velocity_enu_mps[1]), float(velocity_enu_mps[0]), float(-velocity_enu_mps[2]))
+        self.fc.send_setpoint(now_s, lat_e7, lon_e7, alt_rel_m, vel_ned)
+        self.setpoints_sent += 1
+        self.last_setpoint = {"lat_e7": lat_e7, "lon_e7": lon_e7, "alt_rel_m": alt_rel_m,
+                              "vel_ned_mps": list(vel_ned) if vel_ned is not None else None,
+                              "type_mask": 3576 if vel_ned is None else 3520, "reason": reason}
+        self.log("/fc/setpoint", now_s, self.last_setpoint)
+
+    # ------------------------------------------------------------------ status
+
+    def _log_estimate(self, now_s: float, estimate: Estimate) -> None:
+        if estimate.inputs:
+            self.log("/localization/input", now_s, estimate.inputs)
+        positions = [[float(x) for x in p] if np.isfinite(p).all() else None
+                     for p in estimate.positions_enu_m]
+        self.log("/localization/output", now_s, {"node_ids": list(estimate.node_ids),
+                                                 "positions_enu_m": positions, "frame": estimate.frame})
+        self.log("/estimate/tracks", now_s, {"node_ids": list(estimate.node_ids),
+                                             "positions_enu_m": positions,
+                                             "sigma_m": [_finite(x) for x in estimate.sigma_m],
+                                             "age_s": _finite(estimate.data_age_s)})
+
+    def status(self, now_s: float) -> dict[str, Any]:
+        t = self.fc.telemetry if self.fc is not None else None
+        est = self.estimate
+        return {
+            "node_id": self.settings.node_id,
+            "board": self.board.state, "board_problem": self.board.problem,
+            "fc_link": None if self.fc is None else bool(self.fc.link_ok(now_s)),
+            "mode": None if t is None else t.mode, "armed": None if t is None else t.armed,
+            "phase": self.mission.phase, "watchdog": self.watchdog.state, "why": self.watchdog.why,
+            "position_ok": bool(est is not None and est.ok),
+            "position_enu_m": None if est is None or est.own_enu_m is None else
+            [round(float(x), 2) for x in est.own_enu_m],
+            "sigma_m": None if est is None else _finite(est.own_sigma_m),
+            "data_age_s": None if est is None else _finite(est.data_age_s),
+            "peers": 0 if est is None else len(est.node_ids) - 1,
+            "battery_pct": None if t is None else t.battery_pct,
+            "setpoints": self.setpoints_sent,
+        }
+
+    def _status(self, now_s: float, fresh: bool, why: str) -> None:
+        status = self.status(now_s)
+        status["fresh"] = fresh
+        status["reasons"] = [why] if why else []
+        self.log("/status", now_s, status)
+
+
+def _matrix(m: NDArray[np.float64]) -> list[list[float | None]]:
+    return [[float(v) if np.isfinite(v) else None for v in row] for row in m]

@@ -1,0 +1,158 @@
+"""BoardLink's connection life against a scripted board (the real firmware is in tests/e2e)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from uwbswarm.daemon.board_link import BoardLink
+from uwbswarm_protocol import (
+    PROTOCOL_VERSION_MAJOR,
+    PROTOCOL_VERSION_MINOR,
+    SPEC_HASH,
+    Ack,
+    AckStatus,
+    Config,
+    ConfigSet,
+    Counters,
+    ErrorCode,
+    FrameError,
+    Hello,
+    HelloRequest,
+    message_spec,
+)
+
+
+class ScriptedBoard:
+    """A transport whose far end answers like a board: hello on request, config_set acked."""
+
+    name = "scripted board"
+
+    def __init__(self, node_id: int = 3, refuse_config: bool = False) -> None:
+        self.config = Config(node_id=node_id, max_nodes=8, pan_id=0xDECA, preamble_code=9, slot_us=1000,
+                             report_every_rounds=1, lost_after_rounds=8, hop_limit=3)
+        self.refuse_config = refuse_config
+        self.inbox: list[tuple[bytes | None, Any]] = []
+        self.sent: list[Any] = []
+        self.opened = 0
+        self.broken = False
+        self.fail_open = 0
+        self._seq = 0
+
+    def hello(self) -> Hello:
+        return Hello(proto_major=PROTOCOL_VERSION_MAJOR, proto_minor=PROTOCOL_VERSION_MINOR,
+                     spec_hash=SPEC_HASH,
+                     fw_version="test", uptime_us=1, config=self.config, keys_present=0, counters=Counters())
+
+    def open(self) -> None:
+        if self.fail_open:
+            self.fail_open -= 1
+            raise OSError("No such file or directory: '/dev/ttyACM0'")
+        self.opened += 1
+        self.broken = False
+
+    def close(self) -> None:
+        pass
+
+    def receive(self) -> list[tuple[bytes | None, Any]]:
+        if self.broken:
+            raise OSError("device reports readiness to read but returned no data")
+        out, self.inbox = self.inbox, []
+        return out
+
+    def send(self, message: Any) -> tuple[int, bytes | None]:
+        if self.broken:
+            raise OSError("write failed")
+        seq = self._seq
+        self._seq = (self._seq + 1) & 0xFF
+        self.sent.append(message)
+        spec = message_spec(message)
+        if isinstance(message, HelloRequest):
+            self.inbox.append((None, self.hello()))
+        elif isinstance(message, ConfigSet):
+            status = AckStatus.BAD_VALUE if self.refuse_config else AckStatus.OK
+            self.inbox.append((None, Ack(request_msg_id=spec.msg_id, request_seq=seq, status=status,
+                                         detail="preamble code 3 is not valid on channel 9"
+                                         if self.refuse_config else "")))
+            if not self.refuse_config:
+                self.config = message.config
+                self.inbox.append((None, self.hello()))
+        else:
+            self.inbox.append((None, Ack(request_msg_id=spec.msg_id, request_seq=seq, status=AckStatus.OK)))
+        return seq, None
+
+
+def run(link: BoardLink, start_s: float, end_s: float, step_s: float = 0.05) -> list[Any]:
+    events = []
+    t = start_s
+    while t <= end_s:
+        _, new = link.poll(t)
+        events += new
+        t += step_s
+    return events
+
+
+def test_link_gets_ready_after_hello_and_applies_the_radio_config() -> None:
+    board = ScriptedBoard(node_id=3)
+    wanted = dataclasses.replace(board.config, slot_us=2500, node_id=0)
+    link = BoardLink(board, node_id=3, radio=wanted)
+    events = run(link, 0.0, 0.5)
+    assert link.ready, [e.text for e in events]
+    assert board.config.slot_us == 2500 and board.config.node_id == 3  # the node id is the daemon's
+    assert [e.kind for e in events][:3] == ["connected", "configuring", "ready"]
+
+
+def test_a_board_of_another_node_id_is_not_used_without_radio_config() -> None:
+    board = ScriptedBoard(node_id=5)
+    link = BoardLink(board, node_id=3)
+    events = run(link, 0.0, 0.5)
+    assert link.state == "wrong_node"
+    assert "node 5" in link.problem and "node 3" in link.problem
+    assert any(e.kind == "wrong_node" for e in events)
+
+
+def test_refused_configuration_says_why_and_gives_up_after_bounded_attempts() -> None:
+    board = ScriptedBoard(refuse_config=True)
+    link = BoardLink(board, node_id=3, radio=dataclasses.replace(board.config, preamble_code=3))
+    events = run(link, 0.0, 5.0)
+    assert link.state == "config_failed"
+    assert sum(isinstance(m, ConfigSet) for m in board.sent) == 3
+    assert "preamble code 3" in link.problem
+    assert any(e.kind == "ack_failed" for e in events)
+
+
+def test_wrong_spec_hello_is_refused_in_plain_words() -> None:
+    board = ScriptedBoard()
+    link = BoardLink(board, node_id=3)
+    link.poll(0.0)
+    refused = FrameError(ErrorCode.UNSUPPORTED_VERSION, "the board speaks protocol 9.0", b"")
+    board.inbox.append((b"\x01", refused))
+    link.poll(0.1)
+    assert link.state == "wrong_spec" and "protocol 9.0" in link.problem
+    assert link.counters.frames_rejected == 1
+
+
+def test_lost_device_is_reopened_every_second_and_comes_back() -> None:
+    board = ScriptedBoard()
+    link = BoardLink(board, node_id=3)
+    run(link, 0.0, 0.3)
+    assert link.ready
+    board.broken = True
+    board.fail_open = 2
+    events = run(link, 0.35, 1.5)
+    assert link.state == "connecting" and any(e.kind == "lost" for e in events)
+    assert any(e.kind == "open_failed" for e in events)
+    events = run(link, 1.55, 4.0)
+    assert link.ready and board.opened == 2
+
+
+def test_silent_board_is_reported_and_recovers() -> None:
+    board = ScriptedBoard()
+    link = BoardLink(board, node_id=3, silent_after_s=1.0)
+    run(link, 0.0, 0.3)
+    events = run(link, 0.35, 2.0)
+    assert link.state == "silent" and "sent nothing" in link.problem
+    assert any(e.kind == "silent" for e in events)
+    board.inbox.append((None, board.hello()))
+    link.poll(2.1)
+    assert link.ready
