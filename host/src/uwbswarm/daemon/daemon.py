@@ -19,8 +19,6 @@ from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from uwbswarm.formation import Plan
-from uwbswarm.geodesy import GeodeticOrigin, enu_to_wgs84, wgs84_to_enu
 from uwbswarm_protocol import (
     CommandKind,
     CommandReceived,
@@ -35,6 +33,9 @@ from uwbswarm_protocol import (
     SetState,
     TimeSync,
 )
+
+from uwbswarm.formation import Plan
+from uwbswarm.geodesy import GeodeticOrigin, enu_to_wgs84, wgs84_to_enu
 
 from .board_link import BoardLink
 from .commands import Command, CommandError, decode_command
@@ -340,7 +341,9 @@ class Daemon:
     def _altitudes(self, now_swarm_s: float, now_s: float) -> dict[int, float]:
         out: dict[int, float] = {}
         for node, peer in self.table.peers.items():
-            if now_swarm_s - peer.swarm_s <= PEER_STATE_MAX_AGE_S and node not in self.settings.anchors_enu_m:
+            # a peer's altitude means something only when its daemon hears its flight controller
+            if (now_swarm_s - peer.swarm_s <= PEER_STATE_MAX_AGE_S and node not in self.settings.anchors_enu_m
+                    and int(peer.state.health) & HealthFlags.FC_LINK_OK):
                 out[node] = peer.state.altitude_cm * 0.01
         if self._fc_fresh(now_s) and self.fc.telemetry.alt_rel_m is not None:
             out[self.settings.node_id] = self.mission.home_up_m + self.fc.telemetry.alt_rel_m
