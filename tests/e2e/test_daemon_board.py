@@ -21,7 +21,8 @@ def test_daemon_connects_localizes_and_its_state_is_broadcast(tmp_path: Path) ->
             node = sched.nodes[index]
             settings = DaemonSettings(node_id=node.node_id, origin=ORIGIN, anchors_enu_m=ANCHORS,
                                       role="ground_station" if index == 0 else "drone")
-            daemons[index] = Daemon(settings, BoardLink(SerialTransport(node.serial_path), node_id=node.node_id))
+            link = BoardLink(SerialTransport(node.serial_path), node_id=node.node_id)
+            daemons[index] = Daemon(settings, link)
         t = 0.0
         while t < 2.5:
             t = round(t + 0.01, 6)
