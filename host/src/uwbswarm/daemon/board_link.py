@@ -226,7 +226,8 @@ class BoardEvent:
 class BoardLink:
     """One board, from connect to ready and back again when it goes away."""
 
-    def __init__(self, transport: Transport, *, node_id: int, radio: Config | None = None,
+    def __init__(self, transport: Transport, *, node_id: int,
+                 radio: Config | Callable[[Config], Config] | None = None,
                  hello_timeout_s: float = 3.0, silent_after_s: float = 1.0,
                  on_frame: FrameHook | None = None) -> None:
         self.transport = transport
@@ -396,8 +397,12 @@ class BoardLink:
                         f"{hello.proto_major}.{hello.proto_minor}, spec hash 0x{hello.spec_hash:08x})")
 
     def _wanted_config(self, current: Config) -> Config | None:
+        """What the board should run: `radio` is a full Config, or a function of the board's
+        current one (the config file's settings applied over what the board has stored)."""
         if self.radio is None:
             return None
+        if callable(self.radio):
+            return dataclasses.replace(self.radio(current), node_id=self.node_id)
         return dataclasses.replace(self.radio, node_id=self.node_id)
 
     def _timers(self, now_s: float) -> None:
