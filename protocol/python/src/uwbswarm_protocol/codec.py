@@ -112,7 +112,82 @@ class _Reader:
         return chunk
 
 
+class _Invalid(Exception):
+    """A value the fast path will not accept; the general path then says what is wrong."""
+
+
+class _FixedLayout:
+    """A struct made only of integers and fixed structs, unpacked with one struct.Struct: a
+    daemon decodes some 300 such entries per report, and walking them field by field costs a
+    Raspberry Pi milliseconds. Values are checked exactly as the general path checks them."""
+
+    __slots__ = ("build", "fmt")
+
+    def __init__(self, fmt: struct.Struct, build: Any) -> None:
+        self.fmt = fmt
+        self.build = build
+
+
+def _fixed_builder(fields: tuple[FieldSpec, ...], cls: Any, codes: list[str]) -> Any:
+    steps: list[tuple[str, Any, FieldSpec]] = []
+    for spec in fields:
+        if spec.kind == "struct":
+            assert spec.struct is not None
+            sub = _fixed_builder(spec.struct.fields, spec.struct.cls, codes)
+            if sub is None:
+                return None
+            steps.append((spec.name, sub, spec))
+        elif spec.kind in ("int", "enum", "flags"):
+            codes.append(_INT_FORMATS[spec.base].format[1:])
+            steps.append((spec.name, None, spec))
+        else:
+            return None
+
+    def build(values: tuple[int, ...], i: int) -> tuple[Any, int]:
+        kwargs: dict[str, Any] = {}
+        for name, sub, spec in steps:
+            if sub is not None:
+                kwargs[name], i = sub(values, i)
+                continue
+            number = values[i]
+            i += 1
+            if spec.kind == "enum":
+                if number not in spec.allowed:
+                    raise _Invalid
+            elif spec.kind == "flags":
+                if number < 0 or number & ~spec.mask:
+                    raise _Invalid
+            elif not spec.min <= number <= spec.max:
+                raise _Invalid
+            kwargs[name] = spec.py_type(number) if spec.py_type is not None else number
+        return cls(**kwargs), i
+
+    return build
+
+
+_FIXED: dict[int, _FixedLayout | None] = {}
+
+
+def _fixed_layout(fields: tuple[FieldSpec, ...], cls: Any) -> _FixedLayout | None:
+    key = id(fields)
+    if key not in _FIXED:
+        codes: list[str] = []
+        build = _fixed_builder(fields, cls, codes)
+        _FIXED[key] = None if build is None or not codes else _FixedLayout(struct.Struct("<" + "".join(codes)),
+                                                                          build)
+    return _FIXED[key]
+
+
 def _decode_fields(fields: tuple[FieldSpec, ...], cls: Any, reader: _Reader, where: str) -> Any:
+    fixed = _fixed_layout(fields, cls)
+    if fixed is not None and reader.offset + fixed.fmt.size <= len(reader.data):
+        try:
+            obj, _ = fixed.build(fixed.fmt.unpack_from(reader.data, reader.offset), 0)
+        except _Invalid:
+            pass  # the general path below raises the precise error
+        else:
+            reader.offset += fixed.fmt.size
+            return obj
     values: dict[str, Any] = {}
     for spec in fields:
         place = f"{where}.{spec.name}"

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ._generated import (
@@ -39,6 +39,9 @@ class Frame:
     msg_id: int
     seq: int
     message: Any
+    # the frame as it was on the wire (COBS, with its delimiter) when a FrameDecoder read it:
+    # what a log keeps of it
+    encoded: bytes = field(default=b"", compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -184,6 +187,7 @@ class FrameDecoder:
         try:
             frame = decode_frame(encoded, expect_direction=self._expect_direction,
                                  check_identity=self._check_identity)
+            frame = Frame(frame.msg_id, frame.seq, frame.message, encoded + b"\x00")
         except ProtocolError as error:
             self.frames_rejected += 1
             self.bytes_discarded += len(encoded) + 1
