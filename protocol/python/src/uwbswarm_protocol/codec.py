@@ -112,7 +112,7 @@ class _Reader:
         return chunk
 
 
-class _Invalid(Exception):
+class _FastPathRefusedError(Exception):
     """A value the fast path will not accept; the general path then says what is wrong."""
 
 
@@ -153,12 +153,12 @@ def _fixed_builder(fields: tuple[FieldSpec, ...], cls: Any, codes: list[str]) ->
             i += 1
             if spec.kind == "enum":
                 if number not in spec.allowed:
-                    raise _Invalid
+                    raise _FastPathRefusedError
             elif spec.kind == "flags":
                 if number < 0 or number & ~spec.mask:
-                    raise _Invalid
+                    raise _FastPathRefusedError
             elif not spec.min <= number <= spec.max:
-                raise _Invalid
+                raise _FastPathRefusedError
             kwargs[name] = spec.py_type(number) if spec.py_type is not None else number
         return cls(**kwargs), i
 
@@ -173,8 +173,9 @@ def _fixed_layout(fields: tuple[FieldSpec, ...], cls: Any) -> _FixedLayout | Non
     if key not in _FIXED:
         codes: list[str] = []
         build = _fixed_builder(fields, cls, codes)
-        _FIXED[key] = None if build is None or not codes else _FixedLayout(struct.Struct("<" + "".join(codes)),
-                                                                          build)
+        layout = (None if build is None or not codes
+                  else _FixedLayout(struct.Struct("<" + "".join(codes)), build))
+        _FIXED[key] = layout
     return _FIXED[key]
 
 
@@ -183,7 +184,7 @@ def _decode_fields(fields: tuple[FieldSpec, ...], cls: Any, reader: _Reader, whe
     if fixed is not None and reader.offset + fixed.fmt.size <= len(reader.data):
         try:
             obj, _ = fixed.build(fixed.fmt.unpack_from(reader.data, reader.offset), 0)
-        except _Invalid:
+        except _FastPathRefusedError:
             pass  # the general path below raises the precise error
         else:
             reader.offset += fixed.fmt.size
