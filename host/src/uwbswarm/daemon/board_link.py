@@ -104,9 +104,7 @@ class SerialTransport:
         out: list[tuple[bytes | None, Any | FrameError]] = []
         for item in self._decoder.feed(data or b""):
             if isinstance(item, Frame):
-                # The encoding is canonical (COBS, fixed layouts, exact payloads), so the frame's
-                # bytes on the wire are its re-encoding.
-                out.append((encode_frame(item.message, item.seq), item.message))
+                out.append((item.encoded, item.message))
             else:
                 out.append((item.raw, item))
         return out

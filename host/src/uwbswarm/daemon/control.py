@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
 from uwbswarm.localization import localize
 
 from .range_table import Snapshot
@@ -59,7 +60,9 @@ class SwarmEstimator:
         self.anchors = {int(k): np.asarray(v, dtype=float) for k, v in anchors_enu_m.items()}
         self.altitude_sigma_m = altitude_sigma_m
 
-    def estimate(self, snap: Snapshot, altitudes_m: Mapping[int, float]) -> Estimate:
+    def estimate(self, snap: Snapshot, altitudes_m: Mapping[int, float], *,
+                 keep_inputs: bool = True) -> Estimate:
+        """keep_inputs: put localize's arguments in JSON form on the estimate (for the log)."""
         ids = snap.node_ids
         n = len(ids)
         nan3 = np.full((n, 3), np.nan)
@@ -74,7 +77,7 @@ class SwarmEstimator:
                           f"{MIN_OWN_RANGES} are needed")
         anchors = {ids.index(k): v.tolist() for k, v in self.anchors.items() if k in ids}
         altitudes = np.array([altitudes_m.get(i, np.nan) for i in ids], dtype=float)
-        inputs: dict[str, Any] = {
+        inputs: dict[str, Any] = {} if not keep_inputs else {
             "node_ids": list(ids), "dim": 3,
             "distance_m": _json_matrix(snap.distance_m), "sigma_m": _json_matrix(snap.sigma_m),
             "altitudes_m": [float(a) if np.isfinite(a) else None for a in altitudes],

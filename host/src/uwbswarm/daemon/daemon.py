@@ -121,8 +121,10 @@ class Daemon:
         self.setpoints_sent = 0
         self.stale_setpoints_refused = 0
         self.latencies_s: list[float] = []     # range arrival -> setpoint using it
-        self._next_cycle_s = float("-inf")
-        self._next_setpoint_s = float("-inf")
+        self._last_cycle_s = float("-inf")
+        self._report_pending = False
+        self._last_setpoint_s = float("-inf")
+        self._last_setpoint_args: tuple[Any, ...] | None = None
         self._next_extnav_s = float("-inf")
         self._newest_range_arrival_s: float | None = None
         self._origin_requested = False
@@ -238,9 +240,21 @@ class Daemon:
                 self.event(now_s, getattr(fc_event, "level", "info"),
                            f"flight controller: {getattr(fc_event, 'text', fc_event)}")
             self._follow_operation(now_s)
-        if now_s >= self._next_cycle_s:
-            self._next_cycle_s = max(self._next_cycle_s + 1.0 / self.settings.control_rate_hz, now_s)
+        # The loop runs on the board's reports, so a setpoint uses ranges just received rather than
+        # waiting up to a period for a timer; a timer takes over when the reports stop.
+        period_s = 1.0 / self.settings.control_rate_hz
+        since_s = now_s - self._last_cycle_s
+        if (self._report_pending and since_s >= 0.8 * period_s) or since_s >= 1.2 * period_s:
+            self._report_pending = False
+            self._last_cycle_s = now_s
             self._cycle(now_s)
+        elif (self.fc is not None and self.mission.phase == "airborne"
+              and self._last_setpoint_args is not None
+              and now_s - self._last_setpoint_s >= 1.0 / self.settings.setpoint_rate_hz):
+            # the loop runs slower than the setpoint stream must (PX4 drops out of Offboard
+            # without it): repeat the last setpoint, computed from data that was fresh then
+            self.fc.send_setpoint(now_s, *self._last_setpoint_args)
+            self._last_setpoint_s = now_s
         if self.recorder is not None:
             self.recorder.maybe_flush(now_s)
 
@@ -251,6 +265,7 @@ class Daemon:
             self.table.add_report(message)
             if message.ranges:
                 self._newest_range_arrival_s = now_s
+                self._report_pending = True
             self._send_state(now_s)
         elif isinstance(message, RelayedRanges):
             self.table.add_relayed(message)
@@ -362,10 +377,12 @@ class Daemon:
         else:
             swarm_now = self.timebase.local_to_swarm_s(now_s)
             snap = self.table.snapshot(swarm_now, s.max_data_age_s)
-            self.log("/ranges", now_s, {"node_ids": list(snap.node_ids),
-                                        "distance_m": _matrix(snap.distance_m),
-                                        "sigma_m": _matrix(snap.sigma_m), "age_s": _matrix(snap.age_s)})
-            estimate = self.estimator.estimate(snap, self._altitudes(swarm_now, now_s))
+            if self.recorder is not None:
+                self.log("/ranges", now_s, {"node_ids": list(snap.node_ids),
+                                            "distance_m": _matrix(snap.distance_m),
+                                            "sigma_m": _matrix(snap.sigma_m), "age_s": _matrix(snap.age_s)})
+            estimate = self.estimator.estimate(snap, self._altitudes(swarm_now, now_s),
+                                               keep_inputs=self.recorder is not None)
             self.estimate = estimate
             self._log_estimate(now_s, estimate)
             fresh = estimate.ok and estimate.data_age_s <= s.max_data_age_s
@@ -430,9 +447,8 @@ class Daemon:
         return m.hover_enu_m, np.zeros(3)
 
     def _fly(self, now_s: float, fresh: bool, fc_enu: NDArray[np.float64] | None) -> None:
-        if now_s < self._next_setpoint_s or self.mission.phase != "airborne":
+        if self.mission.phase != "airborne":
             return
-        self._next_setpoint_s = now_s + 1.0 / self.settings.setpoint_rate_hz
         if self.watchdog.state == "hold" or not fresh:
             hold = self.mission.hold_fc_enu_m if self.mission.hold_fc_enu_m is not None else fc_enu
             if hold is None:
@@ -463,6 +479,8 @@ class Daemon:
         vel_ned = None if velocity_enu_mps is None else (
             float(velocity_enu_mps[1]), float(velocity_enu_mps[0]), float(-velocity_enu_mps[2]))
         self.fc.send_setpoint(now_s, lat_e7, lon_e7, alt_rel_m, vel_ned)
+        self._last_setpoint_args = (lat_e7, lon_e7, alt_rel_m, vel_ned)
+        self._last_setpoint_s = now_s
         self.setpoints_sent += 1
         self.last_setpoint = {"lat_e7": lat_e7, "lon_e7": lon_e7, "alt_rel_m": alt_rel_m,
                               "vel_ned_mps": list(vel_ned) if vel_ned is not None else None,
@@ -472,6 +490,8 @@ class Daemon:
     # ------------------------------------------------------------------ status
 
     def _log_estimate(self, now_s: float, estimate: Estimate) -> None:
+        if self.recorder is None:
+            return
         if estimate.inputs:
             self.log("/localization/input", now_s, estimate.inputs)
         positions = [[float(x) for x in p] if np.isfinite(p).all() else None
