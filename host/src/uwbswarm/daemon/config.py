@@ -280,6 +280,27 @@ def _plain(value: Any) -> Any:
 # --------------------------------------------------------------------------------- reading
 
 
+# Every key of every table, by the table's dotted path ("" = the top level); anything else in a
+# file is an unknown key. The examples in host/examples/ document each of them (a test checks).
+KNOWN_KEYS: dict[str, tuple[str, ...]] = {
+    "": ("drone", "board", "flight_controller", "swarm", "control", "log"),
+    "drone": ("node_id", "system_id", "name", "role"),
+    "board": ("uri", "hello_timeout_s", "radio"),
+    "board.radio": ("channel", "preamble_code", "preamble_length", "data_rate_kbps", "sts_mode", "max_nodes",
+                    "slot_us", "report_every_rounds", "lost_after_rounds", "hop_limit", "pan_id",
+                    "tx_antenna_delay_ticks", "rx_antenna_delay_ticks", "tx_power_reg"),
+    "flight_controller": ("url", "baud", "autopilot", "setpoint_rate_hz", "telemetry_rate_hz",
+                          "heartbeat_timeout_s", "signing_key_file", "signing_key_hex", "position_source",
+                          "external_nav_rate_hz"),
+    "swarm": ("origin", "anchors", "min_separation_m", "tracking_error_m", "max_speed_mps", "max_accel_mps2",
+              "min_alt_m", "max_alt_m", "max_range_from_origin_m", "radio_range_m"),
+    "swarm.origin": ("latitude_deg", "longitude_deg", "altitude_m"),
+    "swarm.anchors[]": ("node_id", "enu_m", "name"),
+    "control": ("rate_hz", "max_data_age_s", "land_after_stale_s", "takeoff_altitude_m"),
+    "log": ("dir", "flush_every_s", "rotate_every_s", "status"),
+}
+
+
 class _Required:
     def __repr__(self) -> str:
         return "REQUIRED"
@@ -417,9 +438,9 @@ class _Table:
                      f"{_did_you_mean(value, options)}")
         return None
 
-    def table(self, name: str, known: Sequence[str]) -> _Table:
-        value = self.data.get(name)
-        return _Table(value, self.key(name), self.problems, known)
+    def table(self, name: str) -> _Table:
+        """A sub-table (empty when absent); its keys are KNOWN_KEYS of its dotted path."""
+        return _Table(self.data.get(name), self.key(name), self.problems, KNOWN_KEYS[self.key(name)])
 
 
 def _spec_limits(name: str) -> tuple[int, int]:
@@ -458,11 +479,6 @@ def _read_drone(t: _Table) -> tuple[int | None, int | None, str | None, str | No
                   "with '.' or '-'")
         name = None
     return node_id, system_id, name, role
-
-
-_RADIO_KEYS = ("channel", "preamble_code", "preamble_length", "data_rate_kbps", "sts_mode", "max_nodes",
-               "slot_us", "report_every_rounds", "lost_after_rounds", "hop_limit", "pan_id",
-               "tx_antenna_delay_ticks", "rx_antenna_delay_ticks", "tx_power_reg")
 
 
 def _allowed_int(t: _Table, name: str, spec_name: str, default: int, unit: str = "") -> int | None:
@@ -542,7 +558,7 @@ def _read_board(t: _Table, node_id: int | None, base_dir: Path) -> BoardConfig |
     hello_timeout_s = t.number("hello_timeout_s", 3.0, above=0.0, high=60.0, unit="s")
     radio = None
     if t.has("radio"):
-        radio = _read_radio(t.table("radio", _RADIO_KEYS), node_id)
+        radio = _read_radio(t.table("radio"), node_id)
         if radio is None:
             return None
     if uri is None or uri_text is None or hello_timeout_s is None:
@@ -550,8 +566,6 @@ def _read_board(t: _Table, node_id: int | None, base_dir: Path) -> BoardConfig |
     return BoardConfig(uri=uri, uri_text=uri_text, hello_timeout_s=hello_timeout_s, radio=radio)
 
 
-_FC_KEYS = ("url", "baud", "autopilot", "setpoint_rate_hz", "telemetry_rate_hz", "heartbeat_timeout_s",
-            "signing_key_file", "signing_key_hex", "position_source", "external_nav_rate_hz")
 _FC_URL_FORMS = ("udpout:HOST:PORT", "udpin:HOST:PORT", "tcp:HOST:PORT", "/dev/ttyAMA0",
                  "serial:/dev/ttyAMA0")
 
@@ -701,16 +715,12 @@ def _read_flight_controller(t: _Table, role: str | None,
         external_nav_rate_hz=extnav), True
 
 
-_SWARM_KEYS = ("origin", "anchors", "min_separation_m", "tracking_error_m", "max_speed_mps", "max_accel_mps2",
-               "min_alt_m", "max_alt_m", "max_range_from_origin_m", "radio_range_m")
-
-
 def _read_origin(t: _Table) -> OriginConfig | None:
     if not t.has("origin"):
         t.problem("origin", "missing (required: the ground station's datum, "
                   "{ latitude_deg = ..., longitude_deg = ..., altitude_m = ... })")
         return None
-    o = t.table("origin", ("latitude_deg", "longitude_deg", "altitude_m"))
+    o = t.table("origin")
     lat = o.number("latitude_deg", low=-90.0, high=90.0, unit="deg", what="WGS84 latitude in degrees")
     lon = o.number("longitude_deg", low=-180.0, high=180.0, unit="deg", what="WGS84 longitude in degrees")
     # From the Dead Sea shore (-430 m) to well above any field.
@@ -731,7 +741,7 @@ def _read_anchors(t: _Table, own_id: int | None, role: str | None) -> tuple[Anch
     seen: dict[int, int] = {}
     node_low, node_high = _spec_limits("node_id")
     for i, item in enumerate(raw):
-        a = _Table(item, t.key(f"anchors[{i}]"), t.problems, ("node_id", "enu_m", "name"))
+        a = _Table(item, t.key(f"anchors[{i}]"), t.problems, KNOWN_KEYS["swarm.anchors[]"])
         if not isinstance(item, Mapping):
             ok = False
             continue
@@ -838,22 +848,18 @@ def _read_log(t: _Table, base_dir: Path) -> LogConfig | None:
     return LogConfig(dir=log_dir, flush_every_s=flush, rotate_every_s=rotate, status=status)
 
 
-_TOP_KEYS = ("drone", "board", "flight_controller", "swarm", "control", "log")
-
-
 def parse_config(data: Mapping[str, Any], source: str, *, base_dir: Path | None = None) -> DaemonConfig:
     """Validate a configuration given as a mapping (what tomllib returns). `source` names it in
     errors; `base_dir` anchors relative paths (default: the working directory)."""
     base = Path.cwd() if base_dir is None else Path(base_dir)
     problems: list[ConfigProblem] = []
-    top = _Table(data, "", problems, _TOP_KEYS)
-    node_id, system_id, name, role = _read_drone(top.table("drone", ("node_id", "system_id", "name", "role")))
-    board = _read_board(top.table("board", ("uri", "hello_timeout_s", "radio")), node_id, base)
-    fc, fc_ok = _read_flight_controller(top.table("flight_controller", _FC_KEYS), role, base)
-    swarm = _read_swarm(top.table("swarm", _SWARM_KEYS), node_id, role)
-    control = _read_control(top.table("control", ("rate_hz", "max_data_age_s", "land_after_stale_s",
-                                                  "takeoff_altitude_m")))
-    log = _read_log(top.table("log", ("dir", "flush_every_s", "rotate_every_s", "status")), base)
+    top = _Table(data, "", problems, KNOWN_KEYS[""])
+    node_id, system_id, name, role = _read_drone(top.table("drone"))
+    board = _read_board(top.table("board"), node_id, base)
+    fc, fc_ok = _read_flight_controller(top.table("flight_controller"), role, base)
+    swarm = _read_swarm(top.table("swarm"), node_id, role)
+    control = _read_control(top.table("control"))
+    log = _read_log(top.table("log"), base)
 
     # Combinations across sections.
     if board is not None and isinstance(board.uri, EmulatedBoardUri) and board.uri.link == "can" \
