@@ -41,6 +41,20 @@ _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}
 
 
+def _close_open_chunk(writer: Writer) -> None:
+    """Write the chunk in progress and flush the stream (no fsync).
+
+    Writer.flush() is public in mcap 1.6.0; 1.4.0 (foxglove/mcap master of August 2026) lacks
+    it and closes a chunk only when it outgrows chunk_size (foxglove/mcap pull request 1839
+    adds the method). So the recorder needs mcap >= 1.6.0.
+    tests/host/record/test_recorder.py fails if a later release stops closing the chunk.
+    """
+    flush = getattr(writer, "flush", None)
+    if flush is None:
+        raise RuntimeError("this mcap has no Writer.flush(): uwbswarm's recorder needs mcap >= 1.6.0")
+    flush()
+
+
 def log_time_ns(now_s: float) -> int:
     """The daemon clock in seconds → MCAP log time (uint64 nanoseconds)."""
     if isinstance(now_s, bool) or not isinstance(now_s, int | float) or not math.isfinite(now_s) \
@@ -159,7 +173,7 @@ class Recorder:
         """Close the open chunk, write everything and fsync the file now."""
         self._check_open()
         assert self._writer is not None and self._stream is not None
-        self._writer.flush()
+        _close_open_chunk(self._writer)
         os.fsync(self._stream.fileno())
         self.messages_flushed = self.messages_written
         self.flushes += 1
