@@ -103,7 +103,7 @@ def test_bad_topic_time_or_value_is_refused(tmp_path: Path) -> None:
     for now_s in (-1.0, math.nan, math.inf):
         with pytest.raises(ValueError, match="now_s must be a finite number of seconds >= 0"):
             recorder.write("/status", now_s, sample("/status", 0))
-    with pytest.raises(ValueError, match=r"/commands: fields\.when: a object has no JSON form"):
+    with pytest.raises(ValueError, match=r"/commands: fields\.when: a value of type object has no JSON form"):
         recorder.write("/commands", 1.0, {**sample("/commands", 0), "fields": {"when": object()}})
     recorder.close()
     with pytest.raises(ValueError, match="closed"):

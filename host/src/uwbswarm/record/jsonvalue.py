@@ -25,42 +25,76 @@ def to_json_value(value: Any, where: str = "") -> Any:
     Accepts mappings (keys str or int), sequences (list, tuple), numpy arrays and scalars and
     dataclass instances. Raises NotJsonError naming the key path of anything else.
     """
-    if value is None or isinstance(value, str | bool):
-        return value
-    if isinstance(value, int):
-        return value
-    if isinstance(value, float):
+    try:
+        return _convert(value)
+    except _UnconvertibleError as error:
+        path = where + "".join(reversed(error.path))
+        if path.startswith("."):
+            path = path[1:]
+        raise NotJsonError(f"{path or 'message'}: {error.problem}") from None
+
+
+class _UnconvertibleError(Exception):
+    """Raised deep in _convert; each level on the way out adds its key (kept off the fast path:
+    building a key path for every element costs more than the conversion)."""
+
+    def __init__(self, problem: str) -> None:
+        super().__init__(problem)
+        self.problem = problem
+        self.path: list[str] = []
+
+
+def _convert(value: Any) -> Any:
+    kind = type(value)
+    if kind is float:
         return value if math.isfinite(value) else None
-    if isinstance(value, np.ndarray):
-        return _array(value, where)
-    if isinstance(value, np.generic):
-        return to_json_value(value.item(), where)
-    if isinstance(value, Mapping):
+    if kind is str or kind is int or kind is bool or value is None:
+        return value
+    if kind is dict or isinstance(value, Mapping):
         out: dict[str, Any] = {}
         for key, item in value.items():
-            if isinstance(key, bool) or not isinstance(key, str | int | np.integer):
-                raise NotJsonError(f"{where or 'message'}: key {key!r} is not a string or an integer")
-            name = str(key)
-            out[name] = to_json_value(item, f"{where}.{name}" if where else name)
+            if type(key) is not str:
+                if isinstance(key, bool) or not isinstance(key, str | int | np.integer):
+                    raise _UnconvertibleError(f"key {key!r} is not a string or an integer")
+                key = str(key)
+            try:
+                out[key] = _convert(item)
+            except _UnconvertibleError as error:
+                error.path.append(f".{key}")
+                raise
         return out
-    if isinstance(value, list | tuple):
-        return [to_json_value(item, f"{where}[{k}]") for k, item in enumerate(value)]
+    if kind is list or kind is tuple:
+        items = []
+        for k, item in enumerate(value):
+            try:
+                items.append(_convert(item))
+            except _UnconvertibleError as error:
+                error.path.append(f"[{k}]")
+                raise
+        return items
+    if isinstance(value, float):  # a float subclass
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, np.ndarray):
+        return _array(value)
+    if isinstance(value, np.generic):
+        return _convert(value.item())
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return to_json_value({f.name: getattr(value, f.name) for f in dataclasses.fields(value)},
-                             where)
-    raise NotJsonError(f"{where or 'message'}: a {type(value).__name__} has no JSON form")
+        return _convert({f.name: getattr(value, f.name) for f in dataclasses.fields(value)})
+    raise _UnconvertibleError(f"a value of type {kind.__name__} has no JSON form")
 
 
-def _array(array: np.ndarray, where: str) -> Any:
-    if array.dtype.kind in "fc":
-        if array.dtype.kind == "c":
-            raise NotJsonError(f"{where}: complex numbers have no JSON form")
+def _array(array: np.ndarray) -> Any:
+    if array.dtype.kind == "f":
         if np.isfinite(array).all():
             return array.tolist()  # the common case: no per-element work in Python
         return _replace_non_finite(array.tolist())
     if array.dtype.kind in "iub":
         return array.tolist()
-    return [to_json_value(item, f"{where}[{k}]") for k, item in enumerate(array.tolist())]
+    if array.dtype.kind == "c":
+        raise _UnconvertibleError("complex numbers have no JSON form")
+    return _convert(array.tolist())
 
 
 def _replace_non_finite(value: Any) -> Any:
