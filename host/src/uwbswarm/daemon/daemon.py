@@ -140,8 +140,10 @@ class Daemon:
 
     def event(self, now_s: float, level: str, text: str) -> None:
         self.events.add(now_s, level, text)
-        self.log("/events", now_s, {"level": level, "message": text,
-                                    "name": f"drone-{self.settings.node_id}"})
+        if self.recorder is not None:
+            from uwbswarm.record.foxglove import log_entry
+
+            self.log("/events", now_s, log_entry(now_s, level, text, f"node-{self.settings.node_id}"))
 
     def _on_board_frame(self, direction: str, now_s: float, raw: bytes | None, message: Any,
                         error: str | None) -> None:
@@ -522,6 +524,22 @@ class Daemon:
                                              "positions_enu_m": positions,
                                              "sigma_m": [_finite(x) for x in estimate.sigma_m],
                                              "age_s": _finite(estimate.data_age_s)})
+        from uwbswarm.record import foxglove
+
+        self.log("/estimate/swarm", now_s, foxglove.scene_update_spheres(
+            now_s, list(estimate.node_ids), estimate.positions_enu_m, own_id=self.settings.node_id))
+        if estimate.own_enu_m is not None:
+            self.log("/estimate/self", now_s, foxglove.pose_in_frame(now_s, estimate.own_enu_m))
+            lat, lon, h = enu_to_wgs84(estimate.own_enu_m, self.settings.origin)[0]
+            sigma = estimate.own_sigma_m if math.isfinite(estimate.own_sigma_m) else None
+            cov = None if sigma is None else np.eye(3) * (sigma * sigma / 3.0)
+            self.log("/estimate/fix", now_s, foxglove.location_fix(now_s, lat, lon, h, covariance_enu_m2=cov))
+        if self.fc is not None:
+            from dataclasses import asdict, is_dataclass
+
+            t = self.fc.telemetry
+            if is_dataclass(t):
+                self.log("/fc/telemetry", now_s, asdict(t))
 
     def status(self, now_s: float) -> dict[str, Any]:
         t = self.fc.telemetry if self.fc is not None else None
