@@ -60,6 +60,7 @@ class FakeVehicle:
         self.heartbeat_on = True
         self.telemetry_on = True
         self.echo_on = True
+        self.echo_offset_e7 = 0  # scripted disagreement between our setpoint and the FC's target
         self.ekf_flags = EKF_GOOD
         self.has_position = True
         self.lat_e7, self.lon_e7 = HOME_LAT_E7, HOME_LON_E7
@@ -158,6 +159,8 @@ class FakeVehicle:
             float(msg.param7) if self.autopilot == "ardupilot" else (float(msg.param7) - HOME_ALT_AMSL_M)
         )
         self.landed_state = mavlink.MAV_LANDED_STATE_TAKEOFF
+        if self.autopilot == "px4":
+            self.mode = "AUTO.TAKEOFF"  # PX4 flies NAV_TAKEOFF in its own mode
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _request_message(self, msg: Any, now_s: float) -> int:
@@ -189,6 +192,8 @@ class FakeVehicle:
             self.alt_rel_m = min(self.climb_target_m, self.alt_rel_m + 2.0 * dt)
             if self.alt_rel_m >= self.climb_target_m - 0.1:
                 self.landed_state = mavlink.MAV_LANDED_STATE_IN_AIR
+                if self.mode == "AUTO.TAKEOFF":
+                    self.mode = "AUTO.LOITER"
         if self.mode in ("LAND", "AUTO.LAND") and self.alt_rel_m > 0:
             self.climb_target_m = None
             self.landed_state = mavlink.MAV_LANDED_STATE_LANDING
@@ -238,7 +243,7 @@ class FakeVehicle:
                 ms,
                 mavlink.MAV_FRAME_GLOBAL,
                 0xFDF8,
-                t.lat_int,
+                t.lat_int + self.echo_offset_e7,
                 t.lon_int,
                 t.alt + HOME_ALT_AMSL_M,
                 0,
