@@ -21,15 +21,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uwbswarm.localization import localize
+from uwbswarm.localization import Solution, localize
 
 from .range_table import Snapshot
 
 MIN_OWN_RANGES = 3
-
-
-def _json_matrix(m: NDArray[np.float64]) -> list[list[float | None]]:
-    return [[float(v) if np.isfinite(v) else None for v in row] for row in m]
 
 
 @dataclass(frozen=True)
@@ -44,7 +40,8 @@ class Estimate:
     ok: bool
     why: str                                 # when not ok: what is missing, in plain words
     frame: str
-    inputs: dict[str, Any] = field(default_factory=dict)   # localize's arguments, for the log
+    inputs: dict[str, Any] = field(default_factory=dict)   # localize's keyword arguments, for the log
+    solution: Solution | None = None
 
     def position_of(self, node_id: int) -> NDArray[np.float64] | None:
         if node_id not in self.node_ids:
@@ -77,14 +74,10 @@ class SwarmEstimator:
                           f"{MIN_OWN_RANGES} are needed")
         anchors = {ids.index(k): v.tolist() for k, v in self.anchors.items() if k in ids}
         altitudes = np.array([altitudes_m.get(i, np.nan) for i in ids], dtype=float)
-        inputs: dict[str, Any] = {} if not keep_inputs else {
-            "node_ids": list(ids), "dim": 3,
-            "distance_m": _json_matrix(snap.distance_m), "sigma_m": _json_matrix(snap.sigma_m),
-            "altitudes_m": [float(a) if np.isfinite(a) else None for a in altitudes],
-            "altitude_sigma_m": self.altitude_sigma_m,
-            "anchors": {str(k): v for k, v in anchors.items()},
-        }
         sigma = np.where(np.isfinite(snap.sigma_m), snap.sigma_m, 0.1)
+        inputs: dict[str, Any] = {} if not keep_inputs else {
+            "distances": snap.distance_m, "dim": 3, "sigma": sigma, "altitudes": altitudes,
+            "altitude_sigma_m": self.altitude_sigma_m, "anchors": anchors}
         try:
             solution = localize(snap.distance_m, dim=3, sigma=sigma, altitudes=altitudes,
                                 altitude_sigma_m=self.altitude_sigma_m, anchors=anchors)
@@ -99,13 +92,13 @@ class SwarmEstimator:
         own_age = float(np.nanmax(snap.age_s[k])) if own_ranges else float("inf")
         if not np.isfinite(own).all():
             return Estimate(snap.swarm_s, ids, positions, sig, None, float("nan"), own_age, False,
-                            "the ranges do not fix this drone's position", frame, inputs)
+                            "the ranges do not fix this drone's position", frame, inputs, solution)
         if not solution.frame.absolute:
             return Estimate(snap.swarm_s, ids, positions, sig, None, float("nan"), own_age, False,
                             "the anchors heard do not fix the frame (" + ", ".join(solution.frame.unresolved)
-                            + " unresolved)", frame, inputs)
+                            + " unresolved)", frame, inputs, solution)
         return Estimate(snap.swarm_s, ids, positions, sig, own.copy(), float(sig[k]), own_age, True, "",
-                        frame, inputs)
+                        frame, inputs, solution)
 
 
 class Guidance:

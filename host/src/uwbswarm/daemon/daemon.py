@@ -514,12 +514,17 @@ class Daemon:
     def _log_estimate(self, now_s: float, estimate: Estimate) -> None:
         if self.recorder is None:
             return
+        from uwbswarm.record import replay
+
         if estimate.inputs:
-            self.log("/localization/input", now_s, estimate.inputs)
+            args = dict(estimate.inputs)
+            self.log("/localization/input", now_s, replay.localize_input_message(
+                estimate.node_ids, args.pop("distances"), cycle=self.cycles, **args))
+            self.log("/localization/output", now_s, replay.localize_output_message(
+                estimate.node_ids, estimate.solution, cycle=self.cycles,
+                error=None if estimate.solution is not None else estimate.why))
         positions = [[float(x) for x in p] if np.isfinite(p).all() else None
                      for p in estimate.positions_enu_m]
-        self.log("/localization/output", now_s, {"node_ids": list(estimate.node_ids),
-                                                 "positions_enu_m": positions, "frame": estimate.frame})
         self.log("/estimate/tracks", now_s, {"node_ids": list(estimate.node_ids),
                                              "positions_enu_m": positions,
                                              "sigma_m": [_finite(x) for x in estimate.sigma_m],
