@@ -317,7 +317,9 @@ class FlightControllerLink:
         self.timings = timings or FcTimings()
         self.telemetry = Telemetry()
         self._t0_s = now_s
-        self._transport = Transport(url, baud=baud, system_id=system_id, component_id=OUR_COMPONENT)
+        self._transport = Transport(
+            url, baud=baud, system_id=system_id, component_id=OUR_COMPONENT, now_s=now_s
+        )
         self._signing = signing_key is not None
         self._signing_t0_s = now_s
         self._signing_ts0 = 0

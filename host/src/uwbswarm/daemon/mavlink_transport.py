@@ -75,7 +75,7 @@ class LinkIOError(Exception):
 class Transport:
     """Owns the pymavlink connection and our parser; never raises for I/O (errors are queued)."""
 
-    def __init__(self, url: str, *, baud: int, system_id: int, component_id: int) -> None:
+    def __init__(self, url: str, *, baud: int, system_id: int, component_id: int, now_s: float) -> None:
         self.device, self.baud = parse_url(url, baud)
         self.datagram = is_datagram_url(self.device)
         self.stream_socket = self.device.startswith(_STREAM_SOCKET_PREFIXES)
@@ -92,7 +92,7 @@ class Transport:
         self.io_errors = 0
         self.reopen_attempts = 0
         self.dropped_writes = 0
-        self.last_open_attempt_s: float | None = None
+        self.last_open_attempt_s: float | None = now_s
         self.opened = False
         self.reopened = False  # set when a reopen succeeded; the link re-requests streams
         self._open(first=True)
