@@ -71,6 +71,7 @@ class FakeVehicle:
         self.target: Any = None  # last SET_POSITION_TARGET_GLOBAL_INT accepted in GUIDED
         self.next_heartbeat_s = 0.0
         self.now_s = 0.0
+        self.signing_clock: Callable[[float], int] | None = None  # scripted signing timestamps
         self.handlers: dict[int, Callable[[Any, float], int | None]] = {
             mavlink.MAV_CMD_DO_SET_MODE: self._set_mode,
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._arm,
@@ -173,6 +174,8 @@ class FakeVehicle:
     def step(self, now_s: float) -> None:
         dt = now_s - self.now_s
         self.now_s = now_s
+        if self.signing_clock is not None:  # (pymavlink raises ours to every timestamp it receives)
+            self.mav.signing.timestamp = self.signing_clock(now_s)
         inbox, self.inbox = self.inbox, []
         for msg in inbox:
             self.received.append((now_s, msg))

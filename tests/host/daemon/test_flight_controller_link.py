@@ -258,6 +258,28 @@ def test_signing_timestamps_follow_the_clock() -> None:
     vehicle.close()
 
 
+def test_signed_flight_controller_that_reboots_is_heard_again() -> None:
+    key = passphrase_to_key("swarm secret")
+    vehicle = FakeVehicle(signing_key=key, signing_unix_time_s=1.8e9)
+    link = make_link(vehicle, signing_key=key, signing_unix_time_s=1.8e9)
+    loop = Lockstep(link, vehicle)
+    loop.run(5.0)
+    vehicle.heartbeat_on = vehicle.telemetry_on = False
+    loop.run(5.0)
+    assert "link_lost" in loop.kinds()
+    # Rebooted at 10 s: its signing clock starts again from boot, below its last timestamps (but
+    # within the minute a receiver allows a new stream).
+    boot_ts = int((1.8e9 - 1_420_070_400) * 100_000)
+    vehicle.signing_clock = lambda now_s: boot_ts + int((now_s - 10.0) * 100_000)
+    vehicle.heartbeat_on = vehicle.telemetry_on = True
+    vehicle.next_heartbeat_s = 0.0
+    loop.run(2.0)
+    assert "link_regained" in loop.kinds()
+    assert link.link_ok(loop.t_s)
+    link.close()
+    vehicle.close()
+
+
 @pytest.mark.parametrize(
     "vehicle_key", [passphrase_to_key("another secret"), None], ids=["wrong_key", "unsigned"]
 )

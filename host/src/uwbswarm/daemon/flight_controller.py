@@ -923,6 +923,9 @@ class FlightControllerLink:
             self._link_was_ok = False
             self._lost_s = tel.heard_s
             silent = now_s - tel.heard_s if tel.heard_s is not None else 0.0
+            # A flight controller that reboots starts its signing stream afresh: let it in as a new
+            # stream (still within a minute of our clock) instead of refusing its "old" timestamps.
+            self._transport.parser.signing.stream_timestamps.clear()
             self._emit(
                 "link_lost",
                 now_s,

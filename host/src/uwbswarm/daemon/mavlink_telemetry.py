@@ -8,7 +8,7 @@ malformed message never half-updates the state.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -107,7 +107,6 @@ class Telemetry:
     sensors_unhealthy: tuple[str, ...] = ()
     statustext: str | None = None  # last STATUSTEXT
     statustext_s: float | None = None
-    extras: dict[str, Any] = field(default_factory=dict)
 
     def has_position(self) -> bool:
         return self.lat_e7 is not None and self.lon_e7 is not None and self.alt_amsl_m is not None
