@@ -378,3 +378,42 @@ def test_autopilot_mismatch_is_reported() -> None:
     assert len(mismatch) == 1 and 'autopilot = "px4"' in mismatch[0].message
     link.close()
     vehicle.close()
+
+
+def test_gps_battery_health_and_ekf_reasons_decoded() -> None:
+    from uwbswarm.daemon.mavlink_telemetry import Telemetry, apply_message, ekf_readiness
+
+    tel = Telemetry()
+    gps = mavlink.MAVLink_gps_raw_int_message(0, 6, 0, 0, 0, 65535, 65535, 0, 0, 10, h_acc=700)
+    apply_message(tel, gps, 1.0, "ardupilot")
+    assert (tel.gps_fix, tel.satellites, tel.gps_hacc_m) == (6, 10, pytest.approx(0.7))
+    gps_unknown = mavlink.MAVLink_gps_raw_int_message(0, 1, 0, 0, 0, 65535, 65535, 0, 0, 255)
+    apply_message(tel, gps_unknown, 1.1, "ardupilot")
+    assert tel.satellites is None and tel.gps_hacc_m is None
+    gps_bit = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    ahrs_bit = mavlink.MAV_SYS_STATUS_AHRS
+    sys_status = mavlink.MAVLink_sys_status_message(
+        gps_bit | ahrs_bit, gps_bit | ahrs_bit, ahrs_bit, 500, 15_800, -1, 73, 0, 0, 0, 0, 0, 0
+    )
+    apply_message(tel, sys_status, 1.2, "ardupilot")
+    assert tel.battery_v == pytest.approx(15.8) and tel.battery_pct == 73
+    assert tel.sensors_unhealthy == ("gps",)
+    ready, reason = ekf_readiness(0xA7, from_estimator_status=False)
+    assert not ready and "no absolute horizontal position" in reason and "constant-position" in reason
+    assert ekf_readiness(0x33F, from_estimator_status=False)[0]
+    # ESTIMATOR_STATUS (PX4) gives bit 1024 another meaning: GPS glitch, not "uninitialised".
+    assert "GPS glitching" in ekf_readiness(0x33F | 1024, from_estimator_status=True)[1]
+    text = mavlink.MAVLink_statustext_message(4, b"PreArm: Compass not calibrated")
+    apply_message(tel, text, 1.3, "ardupilot")
+    assert tel.statustext == "PreArm: Compass not calibrated"
+
+
+def test_set_mode_without_a_flight_controller_gives_up(vehicle: FakeVehicle) -> None:
+    vehicle.heartbeat_on = vehicle.telemetry_on = False
+    link = make_link(vehicle, timings=FcTimings(mode_timeout_s=10.0))
+    loop = Lockstep(link, vehicle)
+    op = link.set_mode("GUIDED", 0.0)
+    loop.run(15.0, until=lambda: not op.pending)
+    assert op.state == "failed" and "heartbeat" in op.reason, op.reason
+    assert vehicle.commands(mavlink.MAV_CMD_DO_SET_MODE) == []
+    link.close()

@@ -49,6 +49,7 @@ class FcTimings:
     mode_confirm_timeout_s: float = 3.0  # a HEARTBEAT must show the mode within this of the request
     mode_settle_s: float = 1.0  # ...and keep showing it this long (>= 2 heartbeats at 1 Hz)
     mode_rerequests: int = 3  # re-requests after a confirmed mode reverted, per operation
+    mode_timeout_s: float = 30.0  # set_mode gives up after this, however it went
     ekf_wait_timeout_s: float = 180.0
     arm_attempts: int = 5
     arm_confirm_timeout_s: float = 3.0
@@ -59,6 +60,7 @@ class FcTimings:
     land_timeout_s: float = 180.0
     origin_attempts: int = 5
     origin_retry_s: float = 2.0
+    origin_timeout_s: float = 30.0
     offboard_stream_min_s: float = 1.5  # PX4 wants > ~1 s of setpoints before Offboard
     offboard_stream_gap_s: float = 0.5  # PX4's proof of life is 2 Hz
     offboard_wait_s: float = 5.0
@@ -255,6 +257,14 @@ class SetModeMachine(Machine):
         self.step.on_heartbeat(now_s)
 
     def tick(self, now_s: float) -> None:
+        if now_s - self.op.started_s > self.timings.mode_timeout_s:
+            self.finish(
+                now_s,
+                False,
+                f"{self.mode} not confirmed within {self.timings.mode_timeout_s:.0f} s: "
+                + (self.step.last_problem or self.op.reason),
+            )
+            return
         result = self.step.tick(now_s)
         if result == "done":
             self.finish(now_s, True, f"flight controller in {self.mode} (confirmed by HEARTBEAT)")
@@ -603,6 +613,13 @@ class EkfOriginMachine(Machine):
 
     def tick(self, now_s: float) -> None:
         link = self.link
+        if now_s - self.op.started_s > self.timings.origin_timeout_s:
+            self.finish(
+                now_s,
+                False,
+                f"EKF origin not confirmed within {self.timings.origin_timeout_s:.0f} s: " + self.op.reason,
+            )
+            return
         if self.sent_s is not None:
             seen = link._origin_after(self.origin_index)
             if seen is not None:
