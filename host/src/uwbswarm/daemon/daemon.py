@@ -259,8 +259,8 @@ class Daemon:
             self._on_board_message(now_s, message)
         if self.fc is not None:
             for fc_event in self.fc.poll(now_s):
-                self.event(now_s, getattr(fc_event, "level", "info"),
-                           f"flight controller: {getattr(fc_event, 'text', fc_event)}")
+                if fc_event.level != "debug":
+                    self.event(now_s, fc_event.level, f"flight controller: {fc_event.message}")
             self._follow_operation(now_s)
         # The loop runs on the board's reports, so a setpoint uses ranges just received rather than
         # waiting up to a period for a timer; a timer takes over when the reports stop.
@@ -382,8 +382,15 @@ class Daemon:
             if (now_swarm_s - peer.swarm_s <= PEER_STATE_MAX_AGE_S and node not in self.settings.anchors_enu_m
                     and int(peer.state.health) & HealthFlags.FC_LINK_OK):
                 out[node] = peer.state.altitude_cm * 0.01
-        if self._fc_fresh(now_s) and self.fc.telemetry.alt_rel_m is not None:
-            out[self.settings.node_id] = self.mission.home_up_m + self.fc.telemetry.alt_rel_m
+        # The flight controller's height above home. Without GPS it has no position to report
+        # before our first external-navigation fix, but a copter on the ground, disarmed, is at
+        # home height: that resolves the mirror ambiguity which that first fix needs.
+        t = self.fc.telemetry if self.fc is not None else None
+        if t is not None and t.heard_s is not None and now_s - t.heard_s <= FC_TELEMETRY_MAX_AGE_S:
+            if t.alt_rel_m is not None:
+                out[self.settings.node_id] = self.mission.home_up_m + t.alt_rel_m
+            elif t.landed_state == "ON_GROUND" and not t.armed:
+                out[self.settings.node_id] = self.mission.home_up_m
         return out
 
     def _cycle(self, now_s: float) -> None:
@@ -486,7 +493,7 @@ class Daemon:
         self._send_setpoint(now_s, self.guidance.to_fc(position), velocity, reason="plan"
                             if self.mission.plan is not None else "hover")
         if self.estimate is not None and self.estimate.own_enu_m is not None:
-            self.log("/formation/error", now_s, {
+            self.log("/formation/error", now_s, {"node_id": self.settings.node_id,
                 "error_m": float(np.linalg.norm(position - self.estimate.own_enu_m)),
                 "target_enu_m": position.tolist(), "estimate_enu_m": self.estimate.own_enu_m.tolist()})
         if self._newest_range_arrival_s is not None:
@@ -540,16 +547,19 @@ class Daemon:
             cov = None if sigma is None else np.eye(3) * (sigma * sigma / 3.0)
             self.log("/estimate/fix", now_s, foxglove.location_fix(now_s, lat, lon, h, covariance_enu_m2=cov))
         if self.fc is not None:
-            from dataclasses import asdict, is_dataclass
-
-            t = self.fc.telemetry
-            if is_dataclass(t):
-                self.log("/fc/telemetry", now_s, asdict(t))
+            self.log("/fc/telemetry", now_s, self.fc.telemetry.as_dict())
 
     def status(self, now_s: float) -> dict[str, Any]:
         t = self.fc.telemetry if self.fc is not None else None
         est = self.estimate
+        if self.watchdog.state != "ok":
+            state = "holding" if self.watchdog.state == "hold" else "landing (stale data)"
+        elif not self.board.ready:
+            state = f"board {self.board.state}"
+        else:
+            state = self.mission.phase
         return {
+            "state": state,
             "node_id": self.settings.node_id,
             "board": self.board.state, "board_problem": self.board.problem,
             "fc_link": None if self.fc is None else bool(self.fc.link_ok(now_s)),
