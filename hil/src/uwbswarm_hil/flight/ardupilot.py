@@ -202,6 +202,7 @@ class ArduPilotBehaviour:
                 self.wp_speed_mps = speed
                 if isinstance(core.guidance, Waypoint):
                     core.guidance.track.set_speed(speed)
+                    core.guidance.speed_h_mps = speed
             return MAV_RESULT_ACCEPTED
         if command == R.MAV_CMD_DO_REPOSITION:
             if frame is None:

@@ -71,8 +71,8 @@ class WaypointTrack:
         delta = self.dest_m - self.ref_m
         length = float(np.linalg.norm(delta))
         self.dir = delta / length if length > 1e-9 else np.zeros(3)
-        self._speed_up_mps = speed_up_mps
-        self._speed_dn_mps = speed_dn_mps
+        self.speed_up_mps = speed_up_mps
+        self.speed_dn_mps = speed_dn_mps
         self.accel_mps2 = accel_mps2
         self.set_speed(speed_h_mps)
         self.speed_mps = min(max(initial_speed_mps, 0.0), self.speed_limit_mps)
@@ -81,9 +81,9 @@ class WaypointTrack:
         """The fastest speed along the line that keeps each component within its own limit."""
         limits = [speed_h_mps / max(math.hypot(self.dir[0], self.dir[1]), 1e-9)]
         if self.dir[2] > 1e-9:
-            limits.append(self._speed_up_mps / self.dir[2])
+            limits.append(self.speed_up_mps / self.dir[2])
         elif self.dir[2] < -1e-9:
-            limits.append(self._speed_dn_mps / -self.dir[2])
+            limits.append(self.speed_dn_mps / -self.dir[2])
         self.speed_limit_mps = min(limits)
 
     @property
@@ -110,13 +110,17 @@ class PositionController:
         self.params = params
         self._i_xy = np.zeros(2)
         self._i_z = 0.0
+        self._v_target: FloatArray | None = None
 
     def reset(self) -> None:
         self._i_xy[:] = 0.0
         self._i_z = 0.0
+        self._v_target = None
 
     def velocity_demand(self, p_target: FloatArray | None, z_target: float | None, v_ff: FloatArray,
-                        p_est: FloatArray, speed_h_limit_mps: float | None = None) -> FloatArray:
+                        p_est: FloatArray, speed_h_limit_mps: float | None = None,
+                        climb_limit_mps: float | None = None,
+                        descent_limit_mps: float | None = None) -> FloatArray:
         """Desired velocity: feed-forward plus the square-root correction towards the target,
         within the speed and climb limits. p_target None: no horizontal position control."""
         prm = self.params
@@ -130,18 +134,35 @@ class PositionController:
             v[2] += sqrt_controller(z_target - p_est[2], POS_Z_P, prm.max_accel_z_mps2)
         limit = prm.max_speed_mps if speed_h_limit_mps is None else min(speed_h_limit_mps, prm.max_speed_mps)
         v = limit_horizontal(v, limit)
-        v[2] = min(max(v[2], -prm.max_descent_mps), prm.max_climb_mps)
+        up = prm.max_climb_mps if climb_limit_mps is None else min(climb_limit_mps, prm.max_climb_mps)
+        down = prm.max_descent_mps if descent_limit_mps is None else \
+            min(descent_limit_mps, prm.max_descent_mps)
+        v[2] = min(max(v[2], -down), up)
         return v
 
     def accel_demand(self, v_des: FloatArray, v_est: FloatArray, a_ff: FloatArray, dt_s: float,
                      horizontal: bool = True) -> FloatArray:
+        """The velocity demand is first shaped to the acceleration limits (as AC_PosControl's
+        input shaping does), its rate of change becoming feed-forward; the PI loop then only
+        corrects what the shaped target and the vehicle disagree on."""
         prm = self.params
-        err = v_des - v_est
+        if self._v_target is None:
+            self._v_target = np.array(v_est, dtype=float)
+        target = self._v_target
+        if not horizontal:
+            target[:2] = v_est[:2]
+        step = v_des - target
+        step = limit_horizontal(step, prm.max_accel_mps2 * dt_s)
+        step[2] = min(max(step[2], -prm.max_accel_z_mps2 * dt_s), prm.max_accel_z_mps2 * dt_s)
+        target += step
+        shaping = step / dt_s
+        err = target - v_est
         a = np.zeros(3)
         if horizontal:
             self._i_xy = np.clip(self._i_xy + VEL_XY_I * err[:2] * dt_s, -VEL_XY_IMAX_MPS2, VEL_XY_IMAX_MPS2)
-            a[:2] = VEL_XY_P * err[:2] + self._i_xy + a_ff[:2]
+            a[:2] = shaping[:2] + VEL_XY_P * err[:2] + self._i_xy + a_ff[:2]
             a = limit_horizontal(a, prm.max_accel_mps2)
         self._i_z = min(max(self._i_z + VEL_Z_I * err[2] * dt_s, -VEL_Z_IMAX_MPS2), VEL_Z_IMAX_MPS2)
-        a[2] = min(max(VEL_Z_P * err[2] + self._i_z + a_ff[2], -prm.max_accel_z_mps2), prm.max_accel_z_mps2)
+        a[2] = min(max(shaping[2] + VEL_Z_P * err[2] + self._i_z + a_ff[2], -prm.max_accel_z_mps2),
+                   prm.max_accel_z_mps2)
         return a

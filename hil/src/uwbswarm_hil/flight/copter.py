@@ -386,7 +386,8 @@ class SimulatedCopter:
             d = self.guidance.demand(ctx)
             climbing = d.climbing
             v_des = self._pc.velocity_demand(d.p_target if d.horizontal_control else None, d.z_target,
-                                             d.v_ff, p_est)
+                                             d.v_ff, p_est, d.speed_h_limit_mps, d.climb_limit_mps,
+                                             d.descent_limit_mps)
             accel_cmd = self._pc.accel_demand(v_des, v_est, d.a_ff, dt_s, horizontal=d.horizontal_control)
             self._last_accel_cmd = accel_cmd
         else:

@@ -41,7 +41,9 @@ class Estimator:
         self.err_p = np.zeros(3)
         self.err_v = np.zeros(3)
         sigma_h, sigma_v = params.gps_sigma_m
-        self.gps_err = rng.standard_normal(3) * np.array([sigma_h, sigma_h, sigma_v])
+        self._gps_scale = np.array([sigma_h, sigma_h, sigma_v])
+        self.gps_err = rng.standard_normal(3) * self._gps_scale
+        self._phi_cache: tuple[float, float, float, float, float] | None = None
         self.baro_err = float(rng.standard_normal()) * params.baro_sigma_m
         self.err_p[2] = self.baro_err
         # the bias the EKF has not learnt; a new draw for every vehicle
@@ -57,13 +59,15 @@ class Estimator:
                   extnav_fresh: bool, now_s: float) -> None:
         """Advance the error state by dt. noise: NOISE_DRAWS standard normals."""
         prm = self.params
-        sigma_h, sigma_v = prm.gps_sigma_m
-        phi = math.exp(-dt_s / prm.gps_error_tau_s)
-        shaping = math.sqrt(max(0.0, 1.0 - phi * phi))
-        self.gps_err = self.gps_err * phi + shaping * noise[0:3] * np.array([sigma_h, sigma_h, sigma_v])
-        phi_b = math.exp(-dt_s / prm.baro_error_tau_s)
-        shaping_b = math.sqrt(max(0.0, 1 - phi_b * phi_b))
-        self.baro_err = self.baro_err * phi_b + shaping_b * noise[3] * prm.baro_sigma_m
+        cache = self._phi_cache
+        if cache is None or cache[0] != dt_s:
+            phi = math.exp(-dt_s / prm.gps_error_tau_s)
+            phi_b = math.exp(-dt_s / prm.baro_error_tau_s)
+            cache = self._phi_cache = (dt_s, phi, math.sqrt(max(0.0, 1.0 - phi * phi)), phi_b,
+                                       math.sqrt(max(0.0, 1 - phi_b * phi_b)))
+        _, phi, shaping, phi_b, shaping_b = cache
+        self.gps_err = self.gps_err * phi + (shaping * noise[0:3]) * self._gps_scale
+        self.baro_err = self.baro_err * phi_b + shaping_b * float(noise[3]) * prm.baro_sigma_m
         self.gps_used = gps_used
         aided = gps_used or extnav_fresh
         if aided:

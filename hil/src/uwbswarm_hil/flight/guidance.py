@@ -32,6 +32,9 @@ class Demand:
     v_ff: FloatArray = field(default_factory=_zeros)
     a_ff: FloatArray = field(default_factory=_zeros)
     horizontal_control: bool = True          # False: level attitude, the wind carries it
+    speed_h_limit_mps: float | None = None   # tighter limits than the vehicle's own (WPNav)
+    climb_limit_mps: float | None = None
+    descent_limit_mps: float | None = None
     climbing: bool = False                   # the land detector must not fire
 
 
@@ -98,10 +101,12 @@ class Waypoint(Guidance):
                                    speed_dn_mps=speed_dn_mps or params.wpnav_speed_dn_mps,
                                    accel_mps2=params.wpnav_accel_mps2, initial_speed_mps=initial_speed_mps)
         self.submode = submode
+        self.speed_h_mps = speed_h_mps
 
     def demand(self, ctx: Context) -> Demand:
         ref, vel = self.track.advance(ctx.dt_s)
-        return Demand(ref, float(ref[2]), vel, climbing=vel[2] > 0.05)
+        return Demand(ref, float(ref[2]), vel, climbing=vel[2] > 0.05, speed_h_limit_mps=self.speed_h_mps,
+                      climb_limit_mps=self.track.speed_up_mps, descent_limit_mps=self.track.speed_dn_mps)
 
     def echo(self) -> Echo:
         return Echo(self.submode, self.track.dest_m.copy(), waypoint=True)
