@@ -602,3 +602,60 @@ def test_same_seed_same_inputs_same_flight(make: MakeFn, seed: int) -> None:
     c, _ = trajectory(make, seed + 1000)
     assert np.array_equal(a, b) and msgs_a == msgs_b, f"seed {seed}"
     assert not np.array_equal(a, c), f"seed {seed}"
+
+
+# ---------------------------------------------------------------------- the rest of the surface
+def test_rtl_climbs_returns_home_and_lands(make: MakeFn) -> None:
+    ls = make(gust_sigma_mps=0.0)
+    fly_up(ls, 5.0)
+    v = ls.vehicle
+    away = v.estimate_enu_m + np.array([20.0, 0.0, 0.0])
+    t0 = ls.t
+    heights = []
+    ls.run_until(t0 + 60.0, lambda t: (global_target(ls, away) if at(t, t0) else None,
+                                       command(ls, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) if at(t, t0 + 6.0)
+                                       else None, heights.append(float(v.estimate_enu_m[2]))))
+    assert acks(ls, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == [ACCEPTED]
+    assert max(heights) == pytest.approx(v.home_enu_m[2] + 15.0, abs=0.3)   # RTL_ALT 15 m
+    assert np.linalg.norm((v.true_position_enu_m - v.home_enu_m)[:2]) < 2.0
+    assert v.landed_state == "ON_GROUND" and not v.armed
+
+
+def test_body_frame_velocity_follows_the_heading(make: MakeFn) -> None:
+    ls = make(gust_sigma_mps=0.0)
+    fly_up(ls)
+    v = ls.vehicle
+    heading = v.yaw_rad
+    t0 = ls.t
+    ls.run_until(t0 + 2.5, lambda t: ls.client.send(ls.client.mav.set_position_target_local_ned_encode(
+        0, SYSID, 1, mavlink.MAV_FRAME_BODY_NED, 3527, 0, 0, 0, 2.0, 0.0, 0.0, 0, 0, 0, 0, 0)))
+    ve, vn = v.estimate_velocity_enu_mps[:2]
+    assert math.hypot(ve, vn) == pytest.approx(2.0, abs=0.2)
+    assert abs(math.atan2(ve, vn) - heading) < 0.05    # forward is where the nose points
+
+
+def test_external_nav_frames_and_the_first_origin(make: MakeFn) -> None:
+    ls = make(gps_denied=True)
+    v = ls.vehicle
+    mav = ls.client.mav
+    origin_e7 = (round(ORIGIN.lat_deg * 1e7), round(ORIGIN.lon_deg * 1e7))
+
+    def each(t: float) -> None:
+        if at(t, 0.0):
+            hello(ls)
+            ls.client.send(mav.set_gps_global_origin_encode(SYSID, *origin_e7, round(ORIGIN.height_m * 1e3)))
+        if at(t, 0.5):   # a second origin is ignored and not answered (GCS_MAVLINK::set_ekf_origin)
+            ls.client.send(mav.set_gps_global_origin_encode(SYSID, origin_e7[0] + 1000, origin_e7[1], 0))
+        if at(t, 1.0):   # ArduPilot takes ODOMETRY only as a LOCAL_FRD pose with a BODY_FRD twist
+            ls.client.send(mav.odometry_encode(0, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+                                               0, 0, 0, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, [0] * 21, [0] * 21,
+                                               0, 0, 90))
+        if t >= 1.5:
+            p = v.true_position_enu_m + np.array([0.3, -0.2, 0.0])   # a companion with an offset
+            ls.client.send(mav.vision_position_estimate_encode(0, p[1], p[0], -p[2], 0, 0, 0))
+    ls.run_until(8.0, each)
+    assert len(ls.client.of_type("GPS_GLOBAL_ORIGIN")) == 1 and v.ekf_origin[:2] == origin_e7
+    assert v.extnav_ignored == 1 and v.ekf_ready
+    np.testing.assert_allclose((v.estimate_enu_m - v.true_position_enu_m)[:2], [0.3, -0.2], atol=0.05)
+    local = ls.client.last("LOCAL_POSITION_NED")
+    assert (local.x, local.y) == pytest.approx((v.estimate_enu_m[1], v.estimate_enu_m[0]), abs=1e-3)

@@ -113,6 +113,7 @@ class SimulatedCopter:
         self.yaw_rate_target_radps: float | None = None
         self.guidance: Guidance = Drift(None)
         self._last_accel_cmd = np.zeros(3)
+        self._last_v_des = np.zeros(3)
         self._consumed_mah = 0.0
         self._energy_wh = 0.0
         self._current_a = 0.0
@@ -390,6 +391,7 @@ class SimulatedCopter:
                                              d.descent_limit_mps)
             accel_cmd = self._pc.accel_demand(v_des, v_est, d.a_ff, dt_s, horizontal=d.horizontal_control)
             self._last_accel_cmd = accel_cmd
+            self._last_v_des = v_des
         else:
             self._last_accel_cmd = np.zeros(3)
             self._pc.reset()
@@ -425,7 +427,8 @@ class SimulatedCopter:
             self.yaw_rad = _wrap(self.yaw_rad + self.yaw_rate_radps * dt_s)
             return
         if target is None and self.guidance.look_ahead:
-            v = self.estimate_velocity_enu_mps
+            # ArduPilot's look-ahead yaw faces the velocity target, not the measured velocity
+            v = self._last_v_des
             if math.hypot(v[0], v[1]) > LOOK_AHEAD_MIN_SPEED_MPS:
                 target = heading_towards(v)
         if target is None:
