@@ -19,9 +19,11 @@ class GroundClient:
     def __init__(self, port: int, *, system_id: int = 255, component_id: int = 190,
                  signing_key: bytes | None = None, signing_unix_time_s: float = 1.8e9,
                  host: str = "127.0.0.1") -> None:
+        # no dialect= here: that would switch pymavlink's process-wide dialect (v1 or v2 by the
+        # MAVLINK20 variable) under whoever else uses mavutil in this process
         self.conn = mavutil.mavlink_connection(f"udpout:{host}:{port}", source_system=system_id,
-                                               source_component=component_id, dialect="ardupilotmega")
-        # MAVLink 2 whatever MAVLINK20 says: a fresh v2.0 parser/packer on the same connection
+                                               source_component=component_id)
+        # MAVLink 2 and ardupilotmega whatever the environment says: our own parser/packer
         self.conn.mav = mavlink.MAVLink(self.conn, srcSystem=system_id, srcComponent=component_id)
         self.conn.mav.robust_parsing = True
         self.mav: mavlink.MAVLink = self.conn.mav
