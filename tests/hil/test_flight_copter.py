@@ -525,6 +525,23 @@ def test_a_failed_flight_controller_goes_silent_and_falls(make: MakeFn) -> None:
     assert v.true_position_enu_m[2] == 0.0 and v.body.last_impact_mps > 10.0
 
 
+def test_a_cut_link_loses_both_ways_and_the_vehicle_flies_on(make: MakeFn) -> None:
+    ls = make(gust_sigma_mps=0.0)
+    fly_up(ls)
+    v = ls.vehicle
+    v.set_link_down(True)
+    sent = v.datagrams_sent
+    t0 = ls.t
+    target = v.estimate_enu_m + np.array([10.0, 0.0, 0.0])
+    ls.run_until(t0 + 6.0, lambda t: global_target(ls, target) if at(t, t0) else None)
+    assert v.datagrams_sent == sent and v.datagrams_received == ls.client.datagrams_sent
+    assert v.armed and v.estimate_enu_m[0] < target[0] - 9.0    # the target never arrived
+    v.set_link_down(False)
+    t1 = ls.t
+    ls.run_until(t1 + 8.0, lambda t: global_target(ls, target) if at(t, t1) else None)
+    assert ls.client.of_type("HEARTBEAT", t1) and np.linalg.norm(v.estimate_enu_m - target) < 0.3
+
+
 def test_battery_drains_with_flight_time(make: MakeFn) -> None:
     ls = make(battery_capacity_mah=500.0)
     fly_up(ls)

@@ -227,6 +227,15 @@ class SimulatedCopter:
         if not denied:
             self._gps_back_s = self.now_s
 
+    def set_link_down(self, down: bool) -> None:
+        """Cut (or restore) the MAVLink link only: the vehicle flies on, sends nothing, and what
+        reaches its port is counted (for lockstep) but lost."""
+        self._link.down = bool(down)
+
+    @property
+    def link_down(self) -> bool:
+        return self._link.down
+
     def fail(self) -> None:
         """The flight controller dies: no more messages, motors stop, it falls."""
         self.failed = True

@@ -72,6 +72,8 @@ class MavlinkEndpoint:
         self.rejected_unsigned = 0
         self.rejected_bad_signature = 0
         self.parse_errors = 0
+        self.datagrams_lost = 0
+        self.down = False   # the link is cut: nothing goes out, what comes in is lost
         self._closed = False
 
     def _signing_timestamp(self, now_s: float) -> int:
@@ -105,6 +107,9 @@ class MavlinkEndpoint:
         """Parse the pending datagrams in arrival order; returns the accepted messages."""
         out: list[mavlink.MAVLink_message] = []
         pending, self._pending = self._pending, []
+        if self.down:
+            self.datagrams_lost += len(pending)
+            return out
         for data, addr in pending:
             accepted = 0
             chunk: bytes = data
@@ -133,7 +138,7 @@ class MavlinkEndpoint:
 
     def send(self, msg: mavlink.MAVLink_message, now_s: float) -> bool:
         """Send one message as one datagram to the peer; False (nothing sent) before there is one."""
-        if self.peer is None or self._closed:
+        if self.peer is None or self._closed or self.down:
             return False
         if self.signing:
             self.mav.signing.timestamp = max(self.mav.signing.timestamp, self._signing_timestamp(now_s))
