@@ -1,0 +1,197 @@
+"""A closed loop on one virtual clock: emulated radio and firmware, one daemon per drone, the
+ground station's daemon, simulated flight controllers.
+
+Every tick of virtual time t (default 10 ms):
+
+    scheduler.run_until(t)          the firmware nodes range; drones at their vehicles' true positions
+    daemon.step(t) for each drone   after every MAVLink datagram its vehicle sent has arrived
+    vehicle.step(t) for each drone  after every datagram its daemon sent has arrived
+
+The daemons read their boards' serial ptys exactly as on a Pi (pyserial), and talk MAVLink 2
+to their vehicles over loopback UDP with pymavlink. Nothing waits on wall-clock time: the
+datagram counts make each exchange complete before the next step uses it, so a run is the same
+from the same seed on a loaded machine and an idle one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from uwbswarm.daemon.board_link import BoardLink, SerialTransport
+from uwbswarm.daemon.daemon import Daemon, DaemonSettings
+from uwbswarm.geodesy import GeodeticOrigin
+
+from ..scheduler import Scenario, Scheduler
+from .live_positions import LivePositions
+
+SIGNING_EPOCH_UNIX_S = 1_800_000_000.0  # emulated runs sign as if it were 2027-01-15
+TRUTH_EVERY_S = 0.1
+
+
+@dataclass(frozen=True)
+class DroneSpec:
+    node_index: int                    # the scenario node carrying this drone's board
+    system_id: int
+    vehicle_params: Any = None         # uwbswarm_hil.flight.VehicleParams (default: its defaults)
+    position_source: str = "gps"       # "uwb": the daemon sends external navigation
+    vehicle_signing_key: bytes | None = None
+    daemon_signing_key: bytes | None = None
+    autopilot: str = "ardupilot"
+
+
+@dataclass
+class DroneRig:
+    spec: DroneSpec
+    daemon: Daemon
+    vehicle: Any
+    fc: Any
+
+
+@dataclass
+class ClosedLoop:
+    scenario: Scenario
+    binary: Path
+    run_dir: Path
+    drones: Sequence[DroneSpec]
+    origin: GeodeticOrigin
+    anchors_enu_m: Mapping[int, tuple[float, float, float]]   # node id -> surveyed position
+    seed: int = 1
+    tick_s: float = 0.01
+    ground_index: int | None = 0
+    horizon_s: float = 120.0
+    settings: Mapping[str, Any] = field(default_factory=dict)  # DaemonSettings overrides
+    record: bool = True
+
+    def __post_init__(self) -> None:
+        self.now_s = 0.0
+        self._truth_logged_s = float("-inf")
+        self.rigs: list[DroneRig] = []
+        self.ground: Daemon | None = None
+        self._recorders: list[Any] = []
+        self.scheduler: Scheduler | None = None
+
+    # ------------------------------------------------------------------ life cycle
+
+    def __enter__(self) -> ClosedLoop:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _recorder(self, name: str, node_id: int) -> Any:
+        if not self.record:
+            return None
+        from uwbswarm.record import Recorder
+
+        recorder = Recorder(self.run_dir / f"{name}.mcap", drone_id=node_id)
+        self._recorders.append(recorder)
+        return recorder
+
+    def _settings(self, node_id: int, role: str, position_source: str) -> DaemonSettings:
+        base = DaemonSettings(node_id=node_id, origin=self.origin,
+                              anchors_enu_m={int(k): tuple(v) for k, v in self.anchors_enu_m.items()},
+                              role=role, position_source=position_source)
+        return dataclasses.replace(base, **dict(self.settings))
+
+    def start(self) -> None:
+        from uwbswarm.daemon.flight_controller import FlightControllerLink
+
+        from ..flight import SimulatedCopter, VehicleParams
+
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        rng = np.random.SeedSequence(self.seed)
+        vehicle_seeds = rng.spawn(len(self.drones))
+        vehicles: dict[int, Any] = {}
+        starts = self.scenario.positions.at(0)
+        for spec, ss in zip(self.drones, vehicle_seeds, strict=True):
+            params = spec.vehicle_params if spec.vehicle_params is not None else VehicleParams()
+            vehicle = SimulatedCopter(system_id=spec.system_id, port=0, origin=self.origin,
+                                      start_enu_m=np.asarray(starts[spec.node_index], dtype=float),
+                                      params=params, seed=int(ss.generate_state(1)[0]),
+                                      signing_key=spec.vehicle_signing_key,
+                                      signing_unix_time_s=SIGNING_EPOCH_UNIX_S)
+            vehicles[spec.node_index] = vehicle
+        self.live = LivePositions(self.scenario.positions, vehicles)
+        scenario = dataclasses.replace(self.scenario, positions=self.live)  # type: ignore[arg-type]
+        self.scheduler = Scheduler(scenario, self.binary, self.run_dir, seed=self.seed,
+                                   horizon_s=self.horizon_s)
+        self.scheduler.start()
+        nodes = self.scheduler.nodes
+        for spec in self.drones:
+            node = nodes[spec.node_index]
+            fc = FlightControllerLink(f"udpout:127.0.0.1:{vehicles[spec.node_index].port}",
+                                      system_id=spec.system_id, autopilot=spec.autopilot,
+                                      signing_key=spec.daemon_signing_key,
+                                      signing_unix_time_s=SIGNING_EPOCH_UNIX_S, now_s=0.0)
+            board = BoardLink(SerialTransport(node.serial_path), node_id=node.node_id)
+            daemon = Daemon(self._settings(node.node_id, "drone", spec.position_source), board, fc,
+                            self._recorder(f"drone-{node.node_id}", node.node_id))
+            self.rigs.append(DroneRig(spec, daemon, vehicles[spec.node_index], fc))
+        if self.ground_index is not None:
+            node = nodes[self.ground_index]
+            board = BoardLink(SerialTransport(node.serial_path), node_id=node.node_id)
+            self.ground = Daemon(self._settings(node.node_id, "ground_station", "gps"), board, None,
+                                 self._recorder("ground-station", node.node_id))
+
+    def stop(self) -> None:
+        for rig in self.rigs:
+            rig.fc.close()
+            rig.vehicle.close()
+            rig.daemon.board.close()
+        if self.ground is not None:
+            self.ground.board.close()
+        for recorder in self._recorders:
+            recorder.close()
+        self._recorders.clear()
+        if self.scheduler is not None:
+            self.scheduler.stop()
+
+    # ------------------------------------------------------------------ time
+
+    def tick(self) -> None:
+        assert self.scheduler is not None
+        self.live.state_time_s = self.now_s
+        t = round(self.now_s + self.tick_s, 9)
+        self.scheduler.run_until_s(t)
+        self.now_s = t
+        if self.ground is not None:
+            self.ground.step(t)
+        for rig in self.rigs:
+            rig.fc.receive_until(rig.vehicle.datagrams_sent)
+            rig.daemon.step(t)
+        for rig in self.rigs:
+            rig.vehicle.receive_until(rig.fc.datagrams_sent)
+            rig.vehicle.step(t)
+        if self._recorders and t - self._truth_logged_s >= TRUTH_EVERY_S - 1e-9:
+            # the truth, in every log: what `uwbswarm plot` measures the estimates against
+            self._truth_logged_s = t
+            self.live.state_time_s = t
+            truth = {"node_ids": [n.node_id for n in self.scheduler.nodes],
+                     "positions_enu_m": self.live(round(t * 1e12)).tolist()}
+            for recorder in self._recorders:
+                recorder.write("/truth", t, truth)
+
+    def run_until_s(self, t_s: float, until: Callable[[], bool] | None = None) -> bool:
+        """Advance to t_s, or until `until()` holds (checked every tick); returns whether it held."""
+        while self.now_s < t_s - 1e-9:
+            self.tick()
+            if until is not None and until():
+                return True
+        return until() if until is not None else True
+
+    # ------------------------------------------------------------------ views
+
+    def rig(self, node_id: int) -> DroneRig:
+        for rig in self.rigs:
+            if rig.daemon.settings.node_id == node_id:
+                return rig
+        raise KeyError(f"no drone with node id {node_id}")
+
+    def true_positions(self) -> dict[int, np.ndarray]:
+        return {rig.daemon.settings.node_id: np.array(rig.vehicle.true_position_enu_m) for rig in self.rigs}
