@@ -50,7 +50,7 @@ MAV_RESULT_UNSUPPORTED = int(R.MAV_RESULT_UNSUPPORTED)
 
 class ArduPilotBehaviour:
     autopilot = int(R.MAV_AUTOPILOT_ARDUPILOTMEGA)
-    unsupported_streams: tuple[int, ...] = ()
+    unsupported_streams: tuple[int, ...] = (R.MAVLINK_MSG_ID_ESTIMATOR_STATUS,)  # PX4's, not ArduPilot's
     sends_unknown_global_position = True
     flight_sw_version = 0x04070000   # 4.7.0 (the SITL version observed)
 

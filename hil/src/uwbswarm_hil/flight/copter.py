@@ -55,6 +55,7 @@ DEFAULT_STREAM_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
+    mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 1.0,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: 4.0,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 4.0,
 }
@@ -666,6 +667,8 @@ class SimulatedCopter:
             return m.MAVLink_extended_sys_state_message(m.MAV_VTOL_STATE_UNDEFINED, self.landed_state_code)
         if msg_id == m.MAVLINK_MSG_ID_EKF_STATUS_REPORT:
             return self._ekf_status_report()
+        if msg_id == m.MAVLINK_MSG_ID_ESTIMATOR_STATUS:
+            return self._estimator_status()
         if msg_id == m.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT:
             return self.personality.position_target_global_int()
         if msg_id == m.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
@@ -784,6 +787,16 @@ class SimulatedCopter:
             pos_var = min(2.0, 0.05 + (self.now_s - unaided) / (4.0 * self.params.extnav_timeout_s))
         return mavlink.MAVLink_ekf_status_report_message(self.ekf_flags(), min(pos_var, 0.1) + 0.02, pos_var,
                                                          0.04, 0.02, 0.0, 0.0)
+
+
+    def _estimator_status(self) -> Any:
+        """PX4's counterpart of EKF_STATUS_REPORT (common.xml ESTIMATOR_STATUS): the low ten bits
+        of ESTIMATOR_STATUS_FLAGS mean what EKF_STATUS_FLAGS' do, which is all this model sets."""
+        report = self._ekf_status_report()
+        h_acc = 0.5 if self.position_ok else 5.0
+        return mavlink.MAVLink_estimator_status_message(
+            round(self.now_s * 1e6), self.ekf_flags() & 0x3FF, report.velocity_variance,
+            report.pos_horiz_variance, report.pos_vert_variance, 0.0, 0.0, 0.0, h_acc, 0.5)
 
 
 def _wrap(angle: float) -> float:
