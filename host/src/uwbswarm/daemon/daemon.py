@@ -131,6 +131,17 @@ class Daemon:
         self._extnav_resets = 0
         self._last_own_ranges: dict[int, float] = {}
         board.on_frame = self._on_board_frame
+        self.setpoints_accepted: bool | None = None
+        self.setpoint_problem = ""
+        self._next_acceptance_check_s = float("-inf")
+        self._mode_op: Any = None
+        if fc is not None and recorder is not None and hasattr(fc, "set_message_hook"):
+            fc.set_message_hook(self._on_mavlink)
+
+    def _on_mavlink(self, direction: str, now_s: float, msg: Any) -> None:
+        fields = {k: v for k, v in msg.to_dict().items() if k != "mavpackettype"}
+        self.log(f"/fc/{direction}", now_s, {"type": msg.get_type(), "system_id": msg.get_srcSystem(),
+                                            "component_id": msg.get_srcComponent(), "fields": fields})
 
     # ------------------------------------------------------------------ logging
 
@@ -492,12 +503,37 @@ class Daemon:
         position, velocity = target
         self._send_setpoint(now_s, self.guidance.to_fc(position), velocity, reason="plan"
                             if self.mission.plan is not None else "hover")
+        self._watch_acceptance(now_s)
         if self.estimate is not None and self.estimate.own_enu_m is not None:
             self.log("/formation/error", now_s, {"node_id": self.settings.node_id,
                 "error_m": float(np.linalg.norm(position - self.estimate.own_enu_m)),
                 "target_enu_m": position.tolist(), "estimate_enu_m": self.estimate.own_enu_m.tolist()})
         if self._newest_range_arrival_s is not None:
             self.latencies_s.append(now_s - self._newest_range_arrival_s)
+
+    def _watch_acceptance(self, now_s: float) -> None:
+        """Setpoints are plain messages, never acknowledged: whether the flight controller takes
+        them is read from its echo (and, for PX4, Offboard is entered only once they stream)."""
+        assert self.fc is not None
+        if (getattr(self.fc, "autopilot", "ardupilot") == "px4" and self.fc.telemetry.mode != "OFFBOARD"
+                and (self._mode_op is None or self._mode_op.state != "pending")):
+            self._mode_op = self.fc.set_mode("OFFBOARD", now_s)
+        if now_s < self._next_acceptance_check_s:
+            return
+        self._next_acceptance_check_s = now_s + 1.0
+        status = self.fc.setpoint_status(now_s)
+        if status.accepted != self.setpoints_accepted:
+            if status.accepted:
+                self.event(now_s, "info", "the flight controller follows the setpoints (echoed)")
+            elif self._mode_op is not None and self._mode_op.state == "pending":
+                return  # switching into the mode that takes them (PX4 Offboard)
+            elif self.setpoints_accepted is not None or self.setpoints_sent > 20:
+                self.event(now_s, "warning",
+                           f"the flight controller is not taking the setpoints: {status.reason}")
+            else:
+                return  # the first seconds: the echo is still coming
+            self.setpoints_accepted = status.accepted
+        self.setpoint_problem = "" if status.accepted else status.reason
 
     def _send_setpoint(self, now_s: float, fc_enu_m: NDArray[np.float64],
                        velocity_enu_mps: NDArray[np.float64] | None, *, reason: str) -> None:
@@ -573,12 +609,13 @@ class Daemon:
             "peers": 0 if est is None else len(est.node_ids) - 1,
             "battery_pct": None if t is None else t.battery_pct,
             "setpoints": self.setpoints_sent,
+            "setpoints_accepted": self.setpoints_accepted,
         }
 
     def _status(self, now_s: float, fresh: bool, why: str) -> None:
         status = self.status(now_s)
         status["fresh"] = fresh
-        status["reasons"] = [why] if why else []
+        status["reasons"] = [r for r in (why, self.setpoint_problem) if r]
         self.log("/status", now_s, status)
 
 

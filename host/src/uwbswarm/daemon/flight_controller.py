@@ -28,7 +28,7 @@ import math
 import numbers
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -328,6 +328,8 @@ class FlightControllerLink:
             self._signing_ts0 = int((signing_unix_time_s - SIGNING_EPOCH_UNIX_S) * 100_000)
             self._transport.setup_signing(bytes(signing_key), self._signing_ts0)
         self._events: list[FcEvent] = []
+        self.on_message: Callable[[str, float, Any], None] | None = None
+        self._hook_now_s = now_s
         self._next_heartbeat_s: float | None = None
         self._link_was_ok = False
         self._ever_heard = False
@@ -401,6 +403,7 @@ class FlightControllerLink:
     # --- the loop ------------------------------------------------------------------------------
     def poll(self, now_s: float) -> list[FcEvent]:
         """Process what has arrived, send what is due; returns the events since the last poll."""
+        self._hook_now_s = now_s
         transport = self._transport
         was_open = transport.opened
         transport.maintain(now_s)
@@ -433,6 +436,12 @@ class FlightControllerLink:
             self._emit("link_error", now_s, transport.errors.popleft(), level="warning")
         events, self._events = self._events, []
         return events
+
+    def set_message_hook(self, hook: Callable[[str, float, Any], None] | None) -> None:
+        """hook("rx" | "tx", now_s, message) for every message from the flight controller that
+        passed the checks and every message sent (stamped with the last poll's time)."""
+        self.on_message = hook
+        self._transport.on_send = None if hook is None else (lambda msg: hook("tx", self._hook_now_s, msg))
 
     def receive_until(self, count: int, timeout_s: float = 2.0) -> None:
         """Block until `count` datagrams have been received in total (lockstep harness); the
@@ -765,6 +774,8 @@ class FlightControllerLink:
         if (msg.get_srcSystem(), msg.get_srcComponent()) != (self.system_id, FC_COMPONENT):
             self._counts["foreign"] += 1
             return
+        if self.on_message is not None:
+            self.on_message("rx", now_s, msg)
         try:
             self._handle_fc(msg, kind, now_s)
         except TelemetryRejectedError:

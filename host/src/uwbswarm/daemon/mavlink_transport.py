@@ -75,6 +75,8 @@ class LinkIOError(Exception):
 class Transport:
     """Owns the pymavlink connection and our parser; never raises for I/O (errors are queued)."""
 
+    on_send: Any = None  # called with every message sent (the daemon logs them)
+
     def __init__(self, url: str, *, baud: int, system_id: int, component_id: int, now_s: float) -> None:
         self.device, self.baud = parse_url(url, baud)
         self.datagram = is_datagram_url(self.device)
@@ -176,6 +178,8 @@ class Transport:
     def send(self, msg: Any) -> None:
         """Pack (and sign) one message and write it."""
         self.parser.send(msg)
+        if self.on_send is not None:
+            self.on_send(msg)
 
     # --- reading -------------------------------------------------------------------------------
     def _reset_parser(self) -> None:
