@@ -23,7 +23,7 @@ def node_binary() -> Path:
 
 
 def field_scenario(drone_starts: list[tuple[float, float, float]], *, seconds: float = 60.0,
-                   slot_us: int = 2500, off_s: dict[int, float] | None = None,
+                   slot_us: int = 5000, off_s: dict[int, float] | None = None,
                    extra: dict[str, Any] | None = None) -> Scenario:
     """Node ids: 0 ground station, 1-2 beacons, 3.. drones (index = id)."""
     nodes: list[dict[str, Any]] = [
