@@ -18,8 +18,10 @@ here: there is no Pi in CI); the budget line uses 6x.
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -88,6 +90,9 @@ class StubTelemetry:
     gps_hacc_m: float | None = 0.8
     battery_pct: float | None = 80.0
 
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
 
 class StubFlightController:
     def __init__(self, lat_e7: int, lon_e7: int) -> None:
@@ -103,6 +108,14 @@ class StubFlightController:
 
     def send_setpoint(self, now_s: float, *args: Any) -> None:
         self.setpoints.append((now_s, args))
+
+    def setpoint_status(self, now_s: float) -> Any:
+        from uwbswarm.daemon.mavlink_setpoints import SetpointStatus
+
+        return SetpointStatus(True, "echoed", 0.1, 0.0, 0.0)
+
+    def set_mode(self, mode: str, now_s: float) -> Any:
+        raise AssertionError("an ArduPilot in GUIDED needs no mode change")
 
 
 def swarm_positions(rng: np.random.Generator) -> np.ndarray:
@@ -135,12 +148,9 @@ def report_bytes(truth: np.ndarray, swarm_us: int, rng: np.random.Generator, seq
     return b"".join(encode_frame(m, (seq + k) & 0xFF) for k, m in enumerate(messages))
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cycles", type=int, default=300)
-    parser.add_argument("--seed", type=int, default=1)
-    args = parser.parse_args()
-    rng = np.random.default_rng(args.seed)
+def run_cycles(cycles: int, seed: int, recorder: Any) -> tuple[np.ndarray, int, float]:
+    """Step times (s) of the cycles after warm-up, cycles with a fix, final own error (m)."""
+    rng = np.random.default_rng(seed)
     truth = swarm_positions(rng)
     anchors = {k: tuple(truth[k]) for k in range(3)}
     settings = DaemonSettings(node_id=OWN_ID, origin=ORIGIN, anchors_enu_m=anchors, control_rate_hz=10.0)
@@ -148,18 +158,15 @@ def main() -> int:
     board = BoardLink(transport, node_id=OWN_ID)
     lat, lon, _ = enu_to_wgs84(truth[OWN_ID], ORIGIN)[0]
     fc = StubFlightController(round(lat * 1e7), round(lon * 1e7))
-    daemon = Daemon(settings, board, fc)
+    daemon = Daemon(settings, board, fc, recorder)
     board.poll(0.0)
     board.state = "ready"  # the handshake is measured by the tests, not here
     daemon.mission.phase = "airborne"
-    decode_s: list[float] = []
     step_s: list[float] = []
     ok = 0
-    for k in range(args.cycles + 20):
+    for k in range(cycles + 20):
         now_s = 1.0 + k * PERIOD_S
         data = report_bytes(truth, round(now_s * 1e6), rng, k)
-        started = time.process_time()
-        list(transport._decoder.feed(b""))  # nothing pending: the timing below is the report's
         t0 = time.perf_counter()
         transport.port.queued += data
         sent_before = len(fc.setpoints)
@@ -169,29 +176,43 @@ def main() -> int:
             # (after the first 20, in which the clock fit warms up)
             assert len(fc.setpoints) == sent_before + 1, f"cycle {k}: the report's cycle sent no setpoint"
             step_s.append(t1 - t0)
-            decode_s.append(time.process_time() - started)
             ok += int(daemon.estimate is not None and daemon.estimate.ok)
-    # decoding alone, for the split
-    samples = [report_bytes(truth, k, rng, k) for k in range(50)]
-    t0 = time.perf_counter()
-    for sample in samples:
-        list(transport._decoder.feed(sample))
-    decode_only_s = (time.perf_counter() - t0) / len(samples)
-    steps = np.array(step_s)
-    median, p99 = float(np.median(steps)), float(np.percentile(steps, 99))
     est = daemon.estimate
     own = None if est is None else est.own_enu_m
     err = float(np.linalg.norm(own - truth[OWN_ID])) if own is not None else float("nan")
-    print(f"daemon control loop, {N_NODES} nodes, {args.cycles} cycles (seed {args.seed}):")
-    print(f"  step with the report (decode + localize + setpoint): median {median * 1e3:.2f} ms, "
-          f"p99 {p99 * 1e3:.2f} ms")
-    print(f"    of which decoding the report's {len(data)} bytes: {decode_only_s * 1e3:.2f} ms")
-    print(f"  latency range bytes read -> setpoint sent: median {median * 1e3:.2f} ms, "
-          f"p99 {p99 * 1e3:.2f} ms "
-          "(the cycle runs on the report)")
-    print(f"  cycles with a usable fix: {ok}/{args.cycles}; own position error {err:.3f} m")
-    print(f"  budget: p99 x {PI4_SLOWDOWN:g} (Pi 4 assumption) = {p99 * PI4_SLOWDOWN * 1e3:.1f} ms of a "
-          f"{PERIOD_S * 1e3:.0f} ms period = {p99 * PI4_SLOWDOWN / PERIOD_S:.2f} of one core")
+    return np.array(step_s), ok, err
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cycles", type=int, default=300)
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    from uwbswarm.record import Recorder
+
+    rng = np.random.default_rng(args.seed)
+    truth = swarm_positions(rng)
+    samples = [report_bytes(truth, k, rng, k) for k in range(50)]
+    decoder = QueuedTransport()._decoder
+    t0 = time.perf_counter()
+    for sample in samples:
+        list(decoder.feed(sample))
+    decode_only_s = (time.perf_counter() - t0) / len(samples)
+    print(f"daemon control loop, {N_NODES} nodes, {args.cycles} cycles (seed {args.seed}); one report = "
+          f"{len(samples[0])} bytes, decoding it alone {decode_only_s * 1e3:.2f} ms")
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, recorder in (("without the MCAP log", None),
+                                ("with the MCAP log", Recorder(Path(tmp) / "bench.mcap", drone_id=OWN_ID))):
+            steps, ok, err = run_cycles(args.cycles, args.seed, recorder)
+            if recorder is not None:
+                recorder.close()
+            median, p99 = float(np.median(steps)), float(np.percentile(steps, 99))
+            print(f"  {label}: step with the report (decode + localize + setpoint) median "
+                  f"{median * 1e3:.2f} ms, p99 {p99 * 1e3:.2f} ms; fix in {ok}/{args.cycles} cycles, "
+                  f"own error {err:.3f} m")
+            print("    latency range bytes read -> setpoint sent = that step (the cycle runs on the report); "
+                  f"Pi 4 budget at x{PI4_SLOWDOWN:g}: p99 {p99 * PI4_SLOWDOWN * 1e3:.0f} ms of the "
+                  f"{PERIOD_S * 1e3:.0f} ms period = {p99 * PI4_SLOWDOWN / PERIOD_S:.2f} of one core")
     return 0
 
 

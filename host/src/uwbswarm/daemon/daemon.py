@@ -43,6 +43,7 @@ from .control import Estimate, Guidance, SwarmEstimator, Watchdog
 from .range_table import RangeTable
 
 PEER_STATE_MAX_AGE_S = 1.0
+SCENE_EVERY_S = 0.5
 FC_TELEMETRY_MAX_AGE_S = 1.0
 
 
@@ -135,6 +136,7 @@ class Daemon:
         self.setpoint_problem = ""
         self._next_acceptance_check_s = float("-inf")
         self._mode_op: Any = None
+        self._next_scene_s = float("-inf")
         if fc is not None and recorder is not None and hasattr(fc, "set_message_hook"):
             fc.set_message_hook(self._on_mavlink)
 
@@ -163,7 +165,10 @@ class Daemon:
         from uwbswarm_protocol.dicts import message_to_dict
 
         name = type(message).__name__ if message is not None else None
-        fields = message_to_dict(message) if message is not None else None
+        # the bulky reports are in raw_hex and, as used, in /ranges: decoding them again into
+        # JSON would cost a Pi more than the control cycle itself
+        bulky = isinstance(message, RangingReport | RelayedRanges | PeerStates)
+        fields = message_to_dict(message) if message is not None and not bulky else None
         self.log(f"/board/{direction}", now_s, {"raw_hex": raw.hex() if raw else "", "message": name,
                                                 "fields": fields, "error": error})
 
@@ -418,9 +423,8 @@ class Daemon:
             swarm_now = self.timebase.local_to_swarm_s(now_s)
             snap = self.table.snapshot(swarm_now, s.max_data_age_s)
             if self.recorder is not None:
-                self.log("/ranges", now_s, {"node_ids": list(snap.node_ids),
-                                            "distance_m": _matrix(snap.distance_m),
-                                            "sigma_m": _matrix(snap.sigma_m), "age_s": _matrix(snap.age_s)})
+                self.log("/ranges", now_s, {"node_ids": list(snap.node_ids), "distance_m": snap.distance_m,
+                                            "sigma_m": snap.sigma_m, "age_s": snap.age_s})
             estimate = self.estimator.estimate(snap, self._altitudes(swarm_now, now_s),
                                                keep_inputs=self.recorder is not None)
             self.estimate = estimate
@@ -574,8 +578,12 @@ class Daemon:
                                              "age_s": _finite(estimate.data_age_s)})
         from uwbswarm.record import foxglove
 
-        self.log("/estimate/swarm", now_s, foxglove.scene_update_spheres(
-            now_s, list(estimate.node_ids), estimate.positions_enu_m, own_id=self.settings.node_id))
+        if now_s >= self._next_scene_s:
+            # a picture for Foxglove's 3D panel: twice a second is plenty to watch, and at the
+            # cycle rate it would cost a Pi a millisecond per cycle (the numbers are in /estimate/tracks)
+            self._next_scene_s = now_s + SCENE_EVERY_S
+            self.log("/estimate/swarm", now_s, foxglove.scene_update_spheres(
+                now_s, list(estimate.node_ids), estimate.positions_enu_m, own_id=self.settings.node_id))
         if estimate.own_enu_m is not None:
             self.log("/estimate/self", now_s, foxglove.pose_in_frame(now_s, estimate.own_enu_m))
             lat, lon, h = enu_to_wgs84(estimate.own_enu_m, self.settings.origin)[0]
@@ -618,6 +626,3 @@ class Daemon:
         status["reasons"] = [r for r in (why, self.setpoint_problem) if r]
         self.log("/status", now_s, status)
 
-
-def _matrix(m: NDArray[np.float64]) -> list[list[float | None]]:
-    return [[float(v) if np.isfinite(v) else None for v in row] for row in m]
