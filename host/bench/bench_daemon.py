@@ -108,6 +108,7 @@ class StubFlightController:
 
     def send_setpoint(self, now_s: float, *args: Any) -> None:
         self.setpoints.append((now_s, args))
+        self.sent_at_s = time.perf_counter()
 
     def setpoint_status(self, now_s: float) -> Any:
         from uwbswarm.daemon.mavlink_setpoints import SetpointStatus
@@ -148,8 +149,9 @@ def report_bytes(truth: np.ndarray, swarm_us: int, rng: np.random.Generator, seq
     return b"".join(encode_frame(m, (seq + k) & 0xFF) for k, m in enumerate(messages))
 
 
-def run_cycles(cycles: int, seed: int, recorder: Any) -> tuple[np.ndarray, int, float]:
-    """Step times (s) of the cycles after warm-up, cycles with a fix, final own error (m)."""
+def run_cycles(cycles: int, seed: int, recorder: Any) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """Step times and latencies to the setpoint (s) of the cycles after warm-up, cycles with a
+    fix, final own error (m)."""
     rng = np.random.default_rng(seed)
     truth = swarm_positions(rng)
     anchors = {k: tuple(truth[k]) for k in range(3)}
@@ -163,6 +165,7 @@ def run_cycles(cycles: int, seed: int, recorder: Any) -> tuple[np.ndarray, int, 
     board.state = "ready"  # the handshake is measured by the tests, not here
     daemon.mission.phase = "airborne"
     step_s: list[float] = []
+    latency_s: list[float] = []
     ok = 0
     for k in range(cycles + 20):
         now_s = 1.0 + k * PERIOD_S
@@ -176,11 +179,12 @@ def run_cycles(cycles: int, seed: int, recorder: Any) -> tuple[np.ndarray, int, 
             # (after the first 20, in which the clock fit warms up)
             assert len(fc.setpoints) == sent_before + 1, f"cycle {k}: the report's cycle sent no setpoint"
             step_s.append(t1 - t0)
+            latency_s.append(fc.sent_at_s - t0)
             ok += int(daemon.estimate is not None and daemon.estimate.ok)
     est = daemon.estimate
     own = None if est is None else est.own_enu_m
     err = float(np.linalg.norm(own - truth[OWN_ID])) if own is not None else float("nan")
-    return np.array(step_s), ok, err
+    return np.array(step_s), np.array(latency_s), ok, err
 
 
 def main() -> int:
@@ -203,16 +207,20 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for label, recorder in (("without the MCAP log", None),
                                 ("with the MCAP log", Recorder(Path(tmp) / "bench.mcap", drone_id=OWN_ID))):
-            steps, ok, err = run_cycles(args.cycles, args.seed, recorder)
+            steps, latencies, ok, err = run_cycles(args.cycles, args.seed, recorder)
             if recorder is not None:
                 recorder.close()
             median, p99 = float(np.median(steps)), float(np.percentile(steps, 99))
-            print(f"  {label}: step with the report (decode + localize + setpoint) median "
+            lat_median, lat_p99 = float(np.median(latencies)), float(np.percentile(latencies, 99))
+            print(f"  {label}: CPU of the step with the report (decode, localize, setpoint, log) median "
                   f"{median * 1e3:.2f} ms, p99 {p99 * 1e3:.2f} ms; fix in {ok}/{args.cycles} cycles, "
                   f"own error {err:.3f} m")
-            print("    latency range bytes read -> setpoint sent = that step (the cycle runs on the report); "
-                  f"Pi 4 budget at x{PI4_SLOWDOWN:g}: p99 {p99 * PI4_SLOWDOWN * 1e3:.0f} ms of the "
-                  f"{PERIOD_S * 1e3:.0f} ms period = {p99 * PI4_SLOWDOWN / PERIOD_S:.2f} of one core")
+            print(f"    latency range bytes read -> setpoint sent: median {lat_median * 1e3:.2f} ms, "
+                  f"p99 {lat_p99 * 1e3:.2f} ms")
+            print(f"    Pi 4 at x{PI4_SLOWDOWN:g}: median {median * PI4_SLOWDOWN * 1e3:.0f} ms, p99 "
+                  f"{p99 * PI4_SLOWDOWN * 1e3:.0f} ms of CPU per {PERIOD_S * 1e3:.0f} ms period "
+                  f"(= {median * PI4_SLOWDOWN / PERIOD_S:.2f} / {p99 * PI4_SLOWDOWN / PERIOD_S:.2f} of one "
+                  f"of its 4 cores); setpoint latency p99 {lat_p99 * PI4_SLOWDOWN * 1e3:.0f} ms")
     return 0
 
 

@@ -13,7 +13,7 @@ broadcast.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -131,6 +131,8 @@ class Daemon:
         self._origin_requested = False
         self._extnav_resets = 0
         self._last_own_ranges: dict[int, float] = {}
+        self._deferred: list[tuple[str, float, Any]] | None = None
+        self._deferred_estimate: Estimate | None = None
         board.on_frame = self._on_board_frame
         self.setpoints_accepted: bool | None = None
         self.setpoint_problem = ""
@@ -147,9 +149,14 @@ class Daemon:
 
     # ------------------------------------------------------------------ logging
 
-    def log(self, topic: str, now_s: float, message: dict[str, Any]) -> None:
-        if self.recorder is not None:
-            self.recorder.write(topic, now_s, message)
+    def log(self, topic: str, now_s: float, message: dict[str, Any] | Callable[[], dict[str, Any]]) -> None:
+        """Record a message, or a function making it (built only after the step's setpoint)."""
+        if self.recorder is None:
+            return
+        if self._deferred is not None:
+            self._deferred.append((topic, now_s, message))
+        else:
+            self.recorder.write(topic, now_s, message() if callable(message) else message)
 
     def event(self, now_s: float, level: str, text: str) -> None:
         self.events.add(now_s, level, text)
@@ -164,13 +171,15 @@ class Daemon:
             return
         from uwbswarm_protocol.dicts import message_to_dict
 
-        name = type(message).__name__ if message is not None else None
-        # the bulky reports are in raw_hex and, as used, in /ranges: decoding them again into
-        # JSON would cost a Pi more than the control cycle itself
-        bulky = isinstance(message, RangingReport | RelayedRanges | PeerStates)
-        fields = message_to_dict(message) if message is not None and not bulky else None
-        self.log(f"/board/{direction}", now_s, {"raw_hex": raw.hex() if raw else "", "message": name,
-                                                "fields": fields, "error": error})
+        def make() -> dict[str, Any]:
+            name = type(message).__name__ if message is not None else None
+            # the bulky reports are in raw_hex and, as used, in /ranges: decoding them again into
+            # JSON would cost a Pi more than the control cycle itself
+            bulky = isinstance(message, RangingReport | RelayedRanges | PeerStates)
+            fields = message_to_dict(message) if message is not None and not bulky else None
+            return {"raw_hex": raw.hex() if raw else "", "message": name, "fields": fields, "error": error}
+
+        self.log(f"/board/{direction}", now_s, make)
 
     # ------------------------------------------------------------------ commands
 
@@ -267,6 +276,19 @@ class Daemon:
     # ------------------------------------------------------------------ the step
 
     def step(self, now_s: float) -> None:
+        # What a step logs is written after its setpoint is out: the log's JSON costs about as
+        # much as the cycle, and the setpoint should not wait for it.
+        self._deferred = []
+        try:
+            self._step(now_s)
+        finally:
+            deferred, self._deferred = self._deferred, None
+            for topic, t, message in deferred:
+                self.log(topic, t, message)
+            if self.recorder is not None:
+                self.recorder.maybe_flush(now_s)
+
+    def _step(self, now_s: float) -> None:
         messages, board_events = self.board.poll(now_s)
         for ev in board_events:
             level = "info" if ev.kind in ("connected", "ready", "configuring", "identity_ok") else "warning"
@@ -293,8 +315,6 @@ class Daemon:
             # without it): repeat the last setpoint, computed from data that was fresh then
             self.fc.send_setpoint(now_s, *self._last_setpoint_args)
             self._last_setpoint_s = now_s
-        if self.recorder is not None:
-            self.recorder.maybe_flush(now_s)
 
     def _on_board_message(self, now_s: float, message: Any) -> None:
         if isinstance(message, TimeSync):
@@ -428,12 +448,14 @@ class Daemon:
             estimate = self.estimator.estimate(snap, self._altitudes(swarm_now, now_s),
                                                keep_inputs=self.recorder is not None)
             self.estimate = estimate
-            self._log_estimate(now_s, estimate)
+            if self.recorder is not None:
+                self._deferred_estimate = estimate
             fresh = estimate.ok and estimate.data_age_s <= s.max_data_age_s
             why = estimate.why if not estimate.ok else (
                 "" if fresh else f"own ranges are {estimate.data_age_s:.2f} s old")
         if self.fc is None or s.role == "ground_station":
             self._status(now_s, fresh, why)
+            self._log_deferred_estimate(now_s)
             return
         fc_enu = self._fc_enu()
         if fresh and self.estimate is not None and self.estimate.own_enu_m is not None:
@@ -455,6 +477,12 @@ class Daemon:
         elif not airborne and fresh:
             self.watchdog.update(now_s, True, "")
         self._status(now_s, fresh, why)
+        self._log_deferred_estimate(now_s)
+
+    def _log_deferred_estimate(self, now_s: float) -> None:
+        estimate, self._deferred_estimate = self._deferred_estimate, None
+        if estimate is not None:
+            self._log_estimate(now_s, estimate)
 
     def _external_nav(self, now_s: float, estimate: Estimate) -> None:
         if self.settings.position_source != "uwb" or self.fc is None or estimate.own_enu_m is None:
