@@ -1,0 +1,5 @@
+"""`python -m uwbswarm.cli`: the same as the `uwbswarm` command."""
+
+from uwbswarm.cli import main
+
+raise SystemExit(main())
