@@ -45,7 +45,7 @@ class StatusPrinter:
         if self.mode == "off":
             return
         self._clear_table()
-        self.stream.write(logfmt({"t": round(now_s, 3), "level": level, "msg": text}) + "\n")
+        self.stream.write(logfmt({"t": f"{now_s:.3f}", "level": level, "msg": text}) + "\n")
         self.stream.flush()
 
     def status(self, now_s: float, status: Mapping[str, Any]) -> None:
@@ -56,7 +56,7 @@ class StatusPrinter:
             if state != self._last_state or now_s >= self._next_status_s:
                 self._last_state = state
                 self._next_status_s = now_s + STATUS_EVERY_S
-                self.stream.write(logfmt({"t": round(now_s, 3), "level": "info", "msg": "status", **status})
+                self.stream.write(logfmt({"t": f"{now_s:.3f}", "level": "info", "msg": "status", **status})
                                   + "\n")
                 self.stream.flush()
             return
