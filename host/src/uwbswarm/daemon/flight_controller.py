@@ -657,51 +657,18 @@ class FlightControllerLink:
             msg: Any = mavlink.MAVLink_vision_position_estimate_message(
                 time_usec, x, y, z, roll, pitch, yaw, unknown_cov, counter
             )
-        elif self.autopilot == "ardupilot":
-            assert velocity_ned_mps is not None
-            vb = rotate_ned_to_body(q, [float(v) for v in velocity_ned_mps])
-            msg = mavlink.MAVLink_odometry_message(
-                time_usec,
-                mavlink.MAV_FRAME_LOCAL_FRD,
-                mavlink.MAV_FRAME_BODY_FRD,
-                x,
-                y,
-                z,
-                list(q),
-                vb[0],
-                vb[1],
-                vb[2],
-                nan,
-                nan,
-                nan,
-                unknown_cov,
-                unknown_cov,
-                counter,
-                mavlink.MAV_ESTIMATOR_TYPE_VISION,
-                int(quality_pct),
-            )
         else:
-            v = [float(c) for c in velocity_ned_mps] if velocity_ned_mps is not None else [nan, nan, nan]
+            if self.autopilot == "ardupilot":
+                # ArduPilot takes ODOMETRY only as LOCAL_FRD with the velocity in BODY_FRD
+                assert velocity_ned_mps is not None
+                frame, child = mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD
+                v = rotate_ned_to_body(q, [float(c) for c in velocity_ned_mps])
+            else:
+                frame = child = mavlink.MAV_FRAME_LOCAL_NED
+                v = [float(c) for c in velocity_ned_mps] if velocity_ned_mps is not None else [nan, nan, nan]
             msg = mavlink.MAVLink_odometry_message(
-                time_usec,
-                mavlink.MAV_FRAME_LOCAL_NED,
-                mavlink.MAV_FRAME_LOCAL_NED,
-                x,
-                y,
-                z,
-                list(q),
-                v[0],
-                v[1],
-                v[2],
-                nan,
-                nan,
-                nan,
-                unknown_cov,
-                unknown_cov,
-                counter,
-                mavlink.MAV_ESTIMATOR_TYPE_VISION,
-                int(quality_pct),
-            )
+                time_usec, frame, child, x, y, z, list(q), v[0], v[1], v[2], nan, nan, nan,
+                unknown_cov, unknown_cov, counter, mavlink.MAV_ESTIMATOR_TYPE_VISION, int(quality_pct))
         self._transport.send(msg)
 
     # --- internals used by the operation machines ----------------------------------------------
