@@ -126,6 +126,7 @@ class Daemon:
         self._report_pending = False
         self._last_setpoint_s = float("-inf")
         self._last_setpoint_args: tuple[Any, ...] | None = None
+        self._last_setpoint_data_s = float("-inf")  # when the data of the last setpoint was taken
         self._next_extnav_s = float("-inf")
         self._newest_range_arrival_s: float | None = None
         self._origin_requested = False
@@ -310,9 +311,10 @@ class Daemon:
             self._cycle(now_s)
         elif (self.fc is not None and self.mission.phase == "airborne"
               and self._last_setpoint_args is not None
-              and now_s - self._last_setpoint_s >= 1.0 / self.settings.setpoint_rate_hz):
+              and now_s - self._last_setpoint_s >= 1.0 / self.settings.setpoint_rate_hz
+              and now_s - self._last_setpoint_data_s <= self.settings.max_data_age_s):
             # the loop runs slower than the setpoint stream must (PX4 drops out of Offboard
-            # without it): repeat the last setpoint, computed from data that was fresh then
+            # without it): repeat the last setpoint while the data it came from is young enough
             self.fc.send_setpoint(now_s, *self._last_setpoint_args)
             self._last_setpoint_s = now_s
 
@@ -527,14 +529,16 @@ class Daemon:
                 return
             self.mission.hold_fc_enu_m = hold
             self.stale_setpoints_refused += 1
-            self._send_setpoint(now_s, hold, None, reason=f"hold: {self.watchdog.why}")
+            self._send_setpoint(now_s, hold, None, reason=f"hold: {self.watchdog.why}",
+                                data_age_s=float("-inf"))
             return
         target = self._target(now_s)
         if target is None:
             return
         position, velocity = target
-        self._send_setpoint(now_s, self.guidance.to_fc(position), velocity, reason="plan"
-                            if self.mission.plan is not None else "hover")
+        age_s = self.estimate.data_age_s if self.estimate is not None else float("inf")
+        self._send_setpoint(now_s, self.guidance.to_fc(position), velocity, data_age_s=age_s,
+                            reason="plan" if self.mission.plan is not None else "hover")
         self._watch_acceptance(now_s)
         if self.estimate is not None and self.estimate.own_enu_m is not None:
             self.log("/formation/error", now_s, {"node_id": self.settings.node_id,
@@ -568,7 +572,10 @@ class Daemon:
         self.setpoint_problem = "" if status.accepted else status.reason
 
     def _send_setpoint(self, now_s: float, fc_enu_m: NDArray[np.float64],
-                       velocity_enu_mps: NDArray[np.float64] | None, *, reason: str) -> None:
+                       velocity_enu_mps: NDArray[np.float64] | None, *, reason: str,
+                       data_age_s: float) -> None:
+        """data_age_s: how old the UWB data behind it is (-inf for a hold on the flight
+        controller's own estimate: that one may be repeated for as long as it takes)."""
         assert self.fc is not None
         lat, lon, _ = enu_to_wgs84(fc_enu_m, self.settings.origin)[0]
         lat_e7, lon_e7 = round(lat * 1e7), round(lon * 1e7)
@@ -578,6 +585,7 @@ class Daemon:
         self.fc.send_setpoint(now_s, lat_e7, lon_e7, alt_rel_m, vel_ned)
         self._last_setpoint_args = (lat_e7, lon_e7, alt_rel_m, vel_ned)
         self._last_setpoint_s = now_s
+        self._last_setpoint_data_s = now_s - data_age_s
         self.setpoints_sent += 1
         self.last_setpoint = {"lat_e7": lat_e7, "lon_e7": lon_e7, "alt_rel_m": alt_rel_m,
                               "vel_ned_mps": list(vel_ned) if vel_ned is not None else None,

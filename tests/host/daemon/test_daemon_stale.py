@@ -1,0 +1,123 @@
+"""The daemon's promise about old data, checked setpoint by setpoint: nothing computed from
+ranges older than control.max_data_age_s is sent; after that it holds on the flight
+controller's own estimate, and lands once the data stays stale past land_after_stale_s."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from uwbswarm.daemon.board_link import BoardLink
+from uwbswarm.daemon.daemon import Daemon, DaemonSettings
+from uwbswarm.daemon.mavlink_setpoints import SetpointStatus
+from uwbswarm.geodesy import GeodeticOrigin, enu_to_wgs84
+from uwbswarm_protocol import RangeEntry, RangingReport, TimeSync
+
+ORIGIN = GeodeticOrigin(48.85, 2.35, 80.0)
+ANCHORS = {0: (0.0, 0.0, 1.5), 1: (40.0, 0.0, 3.0), 2: (0.0, 40.0, 2.0), 4: (30.0, 30.0, 1.0)}
+DRONE = np.array([12.0, 9.0, 20.0])
+
+
+class QueueTransport:
+    name = "queue"
+
+    def __init__(self) -> None:
+        self.queue: list[Any] = []
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def receive(self) -> list[tuple[bytes | None, Any]]:
+        out, self.queue = [(None, m) for m in self.queue], []
+        return out
+
+    def send(self, message: Any) -> tuple[int, bytes | None]:
+        return 0, None
+
+
+@dataclass
+class Telemetry:
+    heard_s: float | None = 0.0
+    mode: str = "GUIDED"
+    armed: bool = True
+    landed_state: str = "IN_AIR"
+    lat_e7: int | None = None
+    lon_e7: int | None = None
+    alt_rel_m: float | None = float(DRONE[2])
+    alt_amsl_m: float | None = 100.0
+    vel_ned_mps: tuple[float, float, float] | None = (0.0, 0.0, 0.0)
+    heading_deg: float | None = 0.0
+    gps_fix: int | None = 3
+    gps_hacc_m: float | None = 0.8
+    battery_pct: float | None = 80.0
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class Operation:
+    state: str = "pending"
+    reason: str = ""
+
+
+@dataclass
+class FakeFc:
+    telemetry: Telemetry = field(default_factory=Telemetry)
+    setpoints: list[tuple[float, Any]] = field(default_factory=list)
+    lands: list[float] = field(default_factory=list)
+
+    def poll(self, now_s: float) -> list[Any]:
+        self.telemetry.heard_s = now_s
+        return []
+
+    def link_ok(self, now_s: float) -> bool:
+        return True
+
+    def send_setpoint(self, now_s: float, lat_e7: int, lon_e7: int, alt_rel_m: float, vel: Any) -> None:
+        self.setpoints.append((now_s, vel))
+
+    def setpoint_status(self, now_s: float) -> SetpointStatus:
+        return SetpointStatus(True, "echoed")
+
+    def land(self, now_s: float) -> Operation:
+        self.lands.append(now_s)
+        return Operation()
+
+
+def test_no_setpoint_from_old_data_then_hold_then_land() -> None:
+    lat, lon, _ = enu_to_wgs84(DRONE, ORIGIN)[0]
+    fc = FakeFc()
+    fc.telemetry.lat_e7, fc.telemetry.lon_e7 = round(lat * 1e7), round(lon * 1e7)
+    transport = QueueTransport()
+    board = BoardLink(transport, node_id=3, silent_after_s=5.0)  # silence is not what is tested
+    settings = DaemonSettings(node_id=3, origin=ORIGIN, anchors_enu_m=ANCHORS, max_data_age_s=0.5,
+                              land_after_stale_s=2.0, setpoint_rate_hz=20.0)
+    daemon = Daemon(settings, board, fc)
+    board.poll(0.0)
+    board.state = "ready"
+    daemon.mission.phase = "airborne"
+    last_report_s = 0.0
+    t = 0.0
+    for k in range(600):
+        t = round(0.01 * k, 3)
+        if k % 10 == 0 and t <= 2.0:  # reports at 10 Hz for 2 s, then the ranges stop coming
+            swarm_us = round(t * 1e6) + 5_000_000
+            transport.queue.append(TimeSync(board_time_us=round(t * 1e6), swarm_time_us=swarm_us,
+                                            round_number=k, timing_node_id=0, synced=1, clock_offset_ppb=0))
+            transport.queue.append(RangingReport(round_number=k, swarm_time_us=swarm_us, ranges=[
+                RangeEntry(peer_id=p, distance_mm=round(np.linalg.norm(DRONE - np.asarray(ANCHORS[p])) * 1e3),
+                           sigma_mm=30, rssi_cdbm=-8000, fp_power_cdbm=-8100, nlos_score=0,
+                           valid_at_offset_us=0, rounds_in_average=1, flags=1) for p in ANCHORS]))
+            last_report_s = t
+        daemon.step(t)
+    flying = [s for s, vel in fc.setpoints if vel is not None]
+    holding = [s for s, vel in fc.setpoints if vel is None]
+    assert flying and max(flying) <= last_report_s + 0.5 + 1e-9, (max(flying), last_report_s)
+    assert holding and min(holding) > last_report_s
+    said = [text for _, _, text in daemon.events.items]
+    assert any("holding on the flight controller's estimate" in s for s in said), said
+    assert fc.lands and fc.lands[0] > last_report_s + 2.0, fc.lands
+    assert any("landing (data stale for more than 2 s" in s for s in said), said
