@@ -3,6 +3,7 @@ Offboard, and the closed loop's reproducibility: same seed, same flight, byte fo
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -71,9 +72,11 @@ def test_px4_takes_off_and_enters_offboard_after_the_stream(tmp_path: Path) -> N
 
 def _summary(loop: ClosedLoop, track: list[np.ndarray]) -> dict[str, Any]:
     rig = loop.rigs[0]
-    return {"track": [t.tolist() for t in track], "events": [(round(t, 6), lvl, txt) for t, lvl, txt in
-                                                           rig.daemon.events.items],
-            "setpoints": rig.daemon.setpoints_sent, "last": rig.daemon.last_setpoint}
+    # the pty a board gets is the kernel's choice, not the run's
+    events = [(round(t, 6), level, re.sub(r"/dev/pts/[0-9]+", "PTY", text))
+              for t, level, text in rig.daemon.events.items]
+    return {"track": [t.tolist() for t in track], "events": events, "setpoints": rig.daemon.setpoints_sent,
+            "last": rig.daemon.last_setpoint}
 
 
 def test_same_seed_same_flight(tmp_path: Path) -> None:

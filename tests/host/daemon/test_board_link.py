@@ -156,3 +156,13 @@ def test_silent_board_is_reported_and_recovers() -> None:
     board.inbox.append((None, board.hello()))
     link.poll(2.1)
     assert link.ready
+
+
+def test_identity_is_checked_whatever_the_transport() -> None:
+    board = ScriptedBoard()
+    link = BoardLink(board, node_id=3)
+    link.poll(0.0)
+    # a transport that hands over decoded hellos (CAN) from a board of another spec
+    board.inbox.append((None, dataclasses.replace(board.hello(), proto_major=99, spec_hash=0xDEADBEEF)))
+    link.poll(0.1)
+    assert link.state == "wrong_spec" and "0xdeadbeef" in link.problem

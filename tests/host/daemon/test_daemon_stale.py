@@ -121,3 +121,48 @@ def test_no_setpoint_from_old_data_then_hold_then_land() -> None:
     assert any("holding on the flight controller's estimate" in s for s in said), said
     assert fc.lands and fc.lands[0] > last_report_s + 2.0, fc.lands
     assert any("landing (data stale for more than 2 s" in s for s in said), said
+
+
+def _command(seq: int, kind: Any, body: bytes, origin: int = 0) -> Any:
+    from uwbswarm_protocol import CommandReceived
+
+    return CommandReceived(origin_node=origin, command_seq=seq, kind=kind, hops=1, received_swarm_time_us=0,
+                           body=body)
+
+
+def test_over_the_air_commands_are_checked_deduplicated_and_never_crash_the_daemon() -> None:
+    from uwbswarm.daemon.commands import encode_body
+    from uwbswarm_protocol import CommandKind
+
+    takeoffs: list[float] = []
+
+    class TakeoffFc(FakeFc):
+        def takeoff(self, alt_rel_m: float, now_s: float) -> Operation:
+            if alt_rel_m > 500:
+                raise ValueError("takeoff altitude must be 0.5..500 m")
+            takeoffs.append(alt_rel_m)
+            return Operation()
+
+    fc = TakeoffFc()
+    fc.telemetry.armed, fc.telemetry.landed_state = False, "ON_GROUND"
+    transport = QueueTransport()
+    board = BoardLink(transport, node_id=3, silent_after_s=100.0)
+    daemon = Daemon(DaemonSettings(node_id=3, origin=ORIGIN, anchors_enu_m=ANCHORS, max_altitude_m=60.0),
+                    board, fc)
+    board.poll(0.0)
+    board.state = "ready"
+    too_high = encode_body(CommandKind.TAKEOFF, altitude_m=600.0)
+    transport.queue.append(_command(1, CommandKind.TAKEOFF, too_high))
+    daemon.step(0.1)
+    assert takeoffs == [] and daemon.mission.phase == "ground"
+    assert any("outside the altitude band" in text for _, _, text in daemon.events.items)
+    body = encode_body(CommandKind.TAKEOFF, altitude_m=10.0)
+    transport.queue += [_command(2, CommandKind.TAKEOFF, body), _command(2, CommandKind.TAKEOFF, body)]
+    daemon.step(0.2)
+    assert takeoffs == [10.0]  # the relay's copy is not acted on twice
+    assert daemon.mission.phase == "taking_off"
+    # a ground station that restarted counts from 1 again: heard long after, it is a new command
+    daemon.mission.phase = "ground"
+    transport.queue.append(_command(2, CommandKind.TAKEOFF, body))
+    daemon.step(40.0)
+    assert takeoffs == [10.0, 10.0]

@@ -92,3 +92,34 @@ def test_table_keeps_peer_states_with_their_age() -> None:
     table.add_peer_states(PeerStates(swarm_time_us=5_100_000, states=[
         PeerState(node_id=4, age_ms=900, hops=2, state=DroneState(altitude_cm=100))]))
     assert table.peers[4].state.altitude_cm == 3050
+
+
+def test_time_base_ignores_a_stalled_daemon_but_follows_a_jump() -> None:
+    base = TimeBase()
+
+    def sync(k: int, received_s: float, swarm_offset_s: float = 0.0) -> None:
+        swarm_us = round((k * 0.1 + swarm_offset_s) * 1e6)
+        base.observe(TimeSync(board_time_us=k * 100_000, swarm_time_us=swarm_us, round_number=k,
+                              timing_node_id=0, synced=1, clock_offset_ppb=0), received_s)
+
+    for k in range(30):
+        sync(k, 10.0 + 0.1 * k)
+    sync(30, 10.0 + 3.0 + 0.3)  # read 300 ms late (the daemon stalled): not a new clock
+    assert base.swarm.resets == 0 and base.swarm_to_local_s(3.0) == pytest.approx(13.0)
+    for k in range(31, 40):  # the swarm clock itself jumped 2 s back (a new timing node), and stays
+        sync(k, 10.0 + 0.1 * k, swarm_offset_s=-2.0)
+    assert base.swarm.resets == 1 and base.swarm_to_local_s(3.9 - 2.0) == pytest.approx(13.9)
+
+
+def test_table_refuses_stamps_after_their_message_and_can_be_cleared() -> None:
+    table = RangeTable(own_id=2)
+    table.add_relayed(RelayedRanges(swarm_time_us=10_000_000, ranges=[
+        RelayedRange(node_a=0, node_b=1, distance_mm=15_000, sigma_mm=40, valid_at_offset_us=2_000_000_000,
+                     hops=1)]))
+    assert table.rejected == 1 and not table.pairs
+    table.add_report(_report(10_000_000, {0: 10_000}))
+    assert table.snapshot(10.1, 0.5).ranges_of(2) == 1
+    # a query from before the stamp (a clock that stepped back) does not count it as fresh
+    assert table.snapshot(9.0, 0.5).ranges_of(2) == 0
+    table.clear()
+    assert table.snapshot(10.1, 0.5).ranges_of(2) == 0

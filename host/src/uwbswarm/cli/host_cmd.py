@@ -36,7 +36,12 @@ def settings_from_config(config: Any) -> Any:
     from uwbswarm.daemon.daemon import DaemonSettings
 
     fc = config.flight_controller
+    limits = config.swarm.limits
+    fence = {name: value for name, value in (("min_altitude_m", limits.min_altitude_m),
+                                             ("max_altitude_m", limits.max_altitude_m),
+                                             ("max_range_m", limits.max_range_m)) if value is not None}
     return DaemonSettings(
+        **fence,
         node_id=config.drone.node_id, origin=config.swarm.origin.geodetic(),
         anchors_enu_m={a.node_id: tuple(a.enu_m) for a in config.swarm.anchors},
         role=config.drone.role, control_rate_hz=config.control.rate_hz,

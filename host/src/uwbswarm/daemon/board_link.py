@@ -362,6 +362,18 @@ class BoardLink:
                                     f"{message.status.name.lower()} {message.detail}".rstrip())
 
     def _on_hello(self, now_s: float, hello: Hello) -> None:
+        # The serial decoder already refuses another spec's hello; CAN hands hellos over as
+        # decoded, so the identity is checked here for every transport.
+        from uwbswarm_protocol.identity import BoardIdentity, SpecMismatchError, check_identity
+
+        try:
+            check_identity(BoardIdentity(hello.proto_major, hello.proto_minor, hello.spec_hash),
+                           board=self.transport.name)
+        except SpecMismatchError as error:
+            if self.state != "wrong_spec":
+                self._set_state("wrong_spec", now_s, str(error))
+                self._event("wrong_spec", str(error))
+            return
         self.hello = hello
         if self.state in ("wrong_spec",):
             # the decoder passed it, so the board now speaks our spec (reflashed)

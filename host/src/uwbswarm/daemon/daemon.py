@@ -43,6 +43,7 @@ from .control import Estimate, Guidance, SwarmEstimator, Watchdog
 from .range_table import RangeTable
 
 PEER_STATE_MAX_AGE_S = 1.0
+COMMAND_MEMORY_S = 30.0
 SCENE_EVERY_S = 0.5
 FC_TELEMETRY_MAX_AGE_S = 1.0
 
@@ -67,6 +68,10 @@ class DaemonSettings:
     external_nav_rate_hz: float = 10.0
     altitude_sigma_m: float = 0.3
     guidance_time_constant_s: float = 2.0
+    # the geofence: commands and plans that would leave it are refused
+    min_altitude_m: float = 2.0
+    max_altitude_m: float = 120.0
+    max_range_m: float = 200.0
 
 
 @dataclass
@@ -80,6 +85,7 @@ class Mission:
     last_command_seq: int = 0
     operation: Any = None
     hold_fc_enu_m: NDArray[np.float64] | None = None
+    hold_at_next_fix: bool = False
 
 
 @dataclass
@@ -129,8 +135,9 @@ class Daemon:
         self._last_setpoint_data_s = float("-inf")  # when the data of the last setpoint was taken
         self._next_extnav_s = float("-inf")
         self._newest_range_arrival_s: float | None = None
-        self._origin_requested = False
+        self._fc_regained = False
         self._extnav_resets = 0
+        self._extnav_gap = False
         self._last_own_ranges: dict[int, float] = {}
         self._deferred: list[tuple[str, float, Any]] | None = None
         self._deferred_estimate: Estimate | None = None
@@ -140,6 +147,9 @@ class Daemon:
         self._next_acceptance_check_s = float("-inf")
         self._mode_op: Any = None
         self._next_scene_s = float("-inf")
+        self._seen_commands: dict[tuple[int, int], float] = {}
+        self._offboard_requested = False
+        self._origin_op: Any = None
         if fc is not None and recorder is not None and hasattr(fc, "set_message_hook"):
             fc.set_message_hook(self._on_mavlink)
 
@@ -191,16 +201,33 @@ class Daemon:
         if self.mission.phase not in ("ground", "landed"):
             self.event(now_s, "warning", f"takeoff ignored: the drone is {self.mission.phase}")
             return
+        s = self.settings
+        if not s.min_altitude_m <= altitude_m <= s.max_altitude_m:
+            self.event(now_s, "warning", f"takeoff to {altitude_m:g} m refused: outside the altitude band "
+                       f"{s.min_altitude_m:g}..{s.max_altitude_m:g} m of the configuration")
+            return
         if self.estimate is not None and self.estimate.own_enu_m is not None:
             self.mission.home_up_m = float(self.estimate.own_enu_m[2])
-        self.mission.operation = self.fc.takeoff(altitude_m, now_s)
+        self.watchdog = Watchdog(land_after_stale_s=s.land_after_stale_s)  # a new flight
+        self._offboard_requested = False
+        try:
+            self.mission.operation = self.fc.takeoff(altitude_m, now_s)
+        except ValueError as error:
+            self.event(now_s, "warning", f"takeoff to {altitude_m:g} m refused: {error}")
+            return
         self.mission.phase = "taking_off"
         self.mission.hover_enu_m = None
         self.event(now_s, "info", f"taking off to {altitude_m:g} m")
         self._takeoff_alt_m = altitude_m
 
     def land(self, now_s: float, why: str = "commanded") -> None:
-        if self.fc is None or self.mission.phase in ("landing", "landed", "ground"):
+        """Land where it is. Refused only when the copter is on the ground, disarmed, or already
+        landing: a daemon that thinks the drone is on the ground may be wrong (a takeoff that
+        failed after arming, a restart in flight), so the flight controller's word counts."""
+        if self.fc is None or self.mission.phase == "landing":
+            return
+        t = self.fc.telemetry
+        if self.mission.phase in ("ground", "landed") and not (t.armed and t.landed_state != "ON_GROUND"):
             return
         self.mission.operation = self.fc.land(now_s)
         self.mission.phase = "landing"
@@ -212,6 +239,8 @@ class Daemon:
         self.mission.plan = None
         if self.estimate is not None and self.estimate.own_enu_m is not None:
             self.mission.hover_enu_m = self.estimate.own_enu_m.copy()
+        else:
+            self.mission.hold_at_next_fix = True  # not the old hover point: where it is then
         self.event(now_s, "info", "holding position")
 
     def follow_plan(self, plan: Plan, node_ids: Sequence[int], now_s: float, plan_id: int = 0) -> None:
@@ -220,8 +249,21 @@ class Daemon:
             self.event(now_s, "warning", f"plan {plan_id} has no place for node {self.settings.node_id}")
             return
         row = list(node_ids).index(self.settings.node_id)
+        targets = np.asarray(plan.targets_enu)
+        if targets.shape != (len(node_ids), 3):
+            self.event(now_s, "warning", f"plan {plan_id} refused: {targets.shape[0]} targets for "
+                       f"{len(node_ids)} nodes")
+            return
+        s = self.settings
+        outside = [f"node {n}" for n, p in zip(node_ids, targets, strict=True)
+                   if not (s.min_altitude_m <= p[2] <= s.max_altitude_m
+                           and np.hypot(p[0], p[1]) <= s.max_range_m)]
+        if outside:
+            self.event(now_s, "warning", f"plan {plan_id} refused: the targets of {', '.join(outside)} leave "
+                       f"the geofence ({s.min_altitude_m:g}..{s.max_altitude_m:g} m up, {s.max_range_m:g} m "
+                       "from the ground station)")
+            return
         self.mission.plan, self.mission.plan_row, self.mission.plan_id = plan, row, plan_id
-        targets = plan.targets_enu
         self.log("/plan", now_s, {"plan_id": plan_id, "start_swarm_s": plan.start_time_s,
                                   "duration_s": plan.duration_s, "node_ids": list(node_ids),
                                   "targets_enu_m": targets.tolist(), "shape": str(plan.shape.name)
@@ -257,9 +299,14 @@ class Daemon:
             self.event(now_s, "warning", f"command {received.command_seq} from node {received.origin_node} "
                        f"refused: {error}")
             return
-        behind = self.mission.last_command_seq - command.seq
-        if 0 <= behind < 30000 and self.mission.last_command_seq != 0:
-            return  # a relay's copy of a command already acted on
+        # Relays deliver copies of a command within a few rounds: a (sender, seq) already acted
+        # on in the last COMMAND_MEMORY_S is one of them. Older than that, the same seq is a new
+        # command (a ground station that restarted counts from 1 again).
+        key = (command.origin_node, command.seq)
+        self._seen_commands = {k: t for k, t in self._seen_commands.items() if now_s - t < COMMAND_MEMORY_S}
+        if key in self._seen_commands:
+            return
+        self._seen_commands[key] = now_s
         self.mission.last_command_seq = command.seq
         self.log("/commands", now_s, {"kind": command.kind.name.lower(), "seq": command.seq,
                                       "origin": command.origin_node,
@@ -267,6 +314,13 @@ class Daemon:
         self._act(now_s, command)
 
     def _act(self, now_s: float, command: Command) -> None:
+        try:
+            self._act_on(now_s, command)
+        except ValueError as error:  # a value the flight controller link refuses: say so, fly on
+            self.event(now_s, "warning",
+                       f"command {command.seq} ({command.kind.name.lower()}) refused: {error}")
+
+    def _act_on(self, now_s: float, command: Command) -> None:
         if command.kind is CommandKind.TAKEOFF and command.altitude_m is not None:
             self.takeoff(command.altitude_m, now_s)
         elif command.kind is CommandKind.HOLD:
@@ -298,6 +352,8 @@ class Daemon:
             self._on_board_message(now_s, message)
         if self.fc is not None:
             for fc_event in self.fc.poll(now_s):
+                if fc_event.kind == "link_regained":
+                    self._fc_regained = True
                 if fc_event.level != "debug":
                     self.event(now_s, fc_event.level, f"flight controller: {fc_event.message}")
             self._follow_operation(now_s)
@@ -320,7 +376,12 @@ class Daemon:
 
     def _on_board_message(self, now_s: float, message: Any) -> None:
         if isinstance(message, TimeSync):
+            before = (id(self.timebase.swarm), self.timebase.swarm.resets)
             self.timebase.observe(message, now_s)
+            if (id(self.timebase.swarm), self.timebase.swarm.resets) != before and self.table.pairs:
+                # stamps on the old swarm clock mean nothing on the new one
+                self.table.clear()
+                self.event(now_s, "warning", "swarm time jumped (a new timing node?): ranges dropped")
         elif isinstance(message, RangingReport):
             self.table.add_report(message)
             if message.ranges:
@@ -367,14 +428,20 @@ class Daemon:
                 self.mission.phase = "airborne"
                 self.event(now_s, "info", "airborne")
             else:
-                self.mission.phase = "ground"
-                self.event(now_s, "error", f"takeoff failed: {op.reason}")
+                t = self.fc.telemetry if self.fc is not None else None
+                in_air = t is not None and t.armed and t.landed_state not in ("ON_GROUND", "UNDEFINED")
+                # armed and off the ground: the drone flies whatever the operation says; hover
+                self.mission.phase = "airborne" if in_air else "ground"
+                self.event(now_s, "error", f"takeoff failed: {op.reason}"
+                           + ("; the copter is in the air: holding it" if in_air else ""))
         elif self.mission.phase == "landing":
             if op.state == "done":
                 self.mission.phase = "landed"
+                self.watchdog = Watchdog(land_after_stale_s=self.settings.land_after_stale_s)
                 self.event(now_s, "info", "landed")
-            else:
-                self.event(now_s, "error", f"landing not confirmed: {op.reason}")
+            elif self.fc is not None:
+                self.event(now_s, "error", f"landing not confirmed: {op.reason}; asking again")
+                self.mission.operation = self.fc.land(now_s)
 
     def _send_state(self, now_s: float) -> None:
         state = DroneState()
@@ -460,10 +527,20 @@ class Daemon:
             self._log_deferred_estimate(now_s)
             return
         fc_enu = self._fc_enu()
+        if not fresh and self._extnav_resets_sent():
+            self._extnav_gap = True
         if fresh and self.estimate is not None and self.estimate.own_enu_m is not None:
             if fc_enu is not None and self._fc_fresh(now_s):
                 self.guidance.observe(now_s, fc_enu, self.estimate.own_enu_m)
             self._external_nav(now_s, self.estimate)
+        t = self.fc.telemetry
+        if (self.mission.phase in ("ground", "landed") and t.armed and t.landed_state == "IN_AIR"
+                and self.fc.link_ok(now_s)):
+            # the copter is flying though this daemon did not take it off (a restart in flight):
+            # hold it where it is rather than leave it without setpoints
+            self.mission.phase = "airborne"
+            self.mission.hold_at_next_fix = True
+            self.event(now_s, "warning", "the copter is already flying: holding it where it is")
         airborne = self.mission.phase == "airborne"
         change = self.watchdog.update(now_s, fresh, why) if airborne else None
         if change == "hold":
@@ -486,15 +563,27 @@ class Daemon:
         if estimate is not None:
             self._log_estimate(now_s, estimate)
 
+    def _extnav_resets_sent(self) -> bool:
+        return self._origin_op is not None and self._origin_op.state == "done"
+
     def _external_nav(self, now_s: float, estimate: Estimate) -> None:
         if self.settings.position_source != "uwb" or self.fc is None or estimate.own_enu_m is None:
             return
-        if not self._origin_requested:
+        # The EKF takes external navigation only once it has an origin: set it first, confirmed,
+        # and again when it fails or the flight controller comes back (it may have rebooted).
+        if self._origin_op is None or self._origin_op.state == "failed" or self._fc_regained:
             o = self.settings.origin
-            self.fc.set_ekf_origin(round(o.lat_deg * 1e7), round(o.lon_deg * 1e7), o.height_m, now_s)
-            self._origin_requested = True
-        if now_s < self._next_extnav_s:
+            if self._origin_op is not None and self._origin_op.state == "failed":
+                self.event(now_s, "warning", f"EKF origin not confirmed ({self._origin_op.reason}); again")
+            self._fc_regained = False
+            self._origin_op = self.fc.set_ekf_origin(round(o.lat_deg * 1e7), round(o.lon_deg * 1e7),
+                                                     o.height_m, now_s)
+        if self._origin_op.state != "done" or now_s < self._next_extnav_s:
             return
+        if self._extnav_gap:
+            # the last fix sent is from before a gap: tell the EKF this one may jump
+            self._extnav_resets += 1
+            self._extnav_gap = False
         self._next_extnav_s = now_s + 1.0 / self.settings.external_nav_rate_hz
         e, n, u = estimate.own_enu_m
         # The FC's local frame: north, east, down from the EKF origin (= our ENU origin).
@@ -513,6 +602,9 @@ class Daemon:
                 self.event(now_s, "info", f"plan {m.plan_id} done; holding at its target")
                 return m.hover_enu_m, np.zeros(3)
             return p, v
+        if m.hold_at_next_fix and self.estimate is not None and self.estimate.own_enu_m is not None:
+            m.hold_at_next_fix = False
+            m.hover_enu_m = self.estimate.own_enu_m.copy()
         if m.hover_enu_m is None and self.estimate is not None and self.estimate.own_enu_m is not None:
             m.hover_enu_m = self.estimate.own_enu_m.copy()
             m.hover_enu_m[2] = m.home_up_m + getattr(self, "_takeoff_alt_m", m.hover_enu_m[2])
@@ -551,9 +643,15 @@ class Daemon:
         """Setpoints are plain messages, never acknowledged: whether the flight controller takes
         them is read from its echo (and, for PX4, Offboard is entered only once they stream)."""
         assert self.fc is not None
-        if (getattr(self.fc, "autopilot", "ardupilot") == "px4" and self.fc.telemetry.mode != "OFFBOARD"
-                and (self._mode_op is None or self._mode_op.state != "pending")):
-            self._mode_op = self.fc.set_mode("OFFBOARD", now_s)
+        if getattr(self.fc, "autopilot", "ardupilot") == "px4" and self.fc.telemetry.mode != "OFFBOARD":
+            if not self._offboard_requested:
+                self._offboard_requested = True
+                self._mode_op = self.fc.set_mode("OFFBOARD", now_s)
+            elif self._mode_op is not None and self._mode_op.state == "done":
+                # it was in OFFBOARD and left: the pilot or a PX4 failsafe took over; not taken back
+                self._mode_op = None
+                self.event(now_s, "warning", f"the copter left OFFBOARD for {self.fc.telemetry.mode}: the "
+                           "pilot or a failsafe has it; not switching back")
         if now_s < self._next_acceptance_check_s:
             return
         self._next_acceptance_check_s = now_s + 1.0

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 from uwbswarm_protocol import DroneState, PeerStates, RangingReport, RelayedRanges
 
+FUTURE_TOLERANCE_S = 0.05  # stamps this far after their message's time (or the query's) are not believed
 MIN_SIGMA_M = 0.02  # the board's sigma over few rounds can read 0; a range is never that sure
 DEFAULT_SIGMA_M = 0.1
 
@@ -62,9 +63,20 @@ class RangeTable:
         self.peers: dict[int, PeerState] = {}
         self.heard_s: dict[int, float] = {}   # node -> swarm time of its latest range or state
         self.newest_swarm_s = float("-inf")
+        self.rejected = 0
 
-    def _put(self, a: int, b: int, entry: RangeEntry) -> None:
-        if a == b:
+    def clear(self) -> None:
+        """Forget every stamp: the swarm clock they were taken on is gone (a new timing node)."""
+        self.pairs.clear()
+        self.peers.clear()
+        self.heard_s.clear()
+        self.newest_swarm_s = float("-inf")
+
+    def _put(self, a: int, b: int, entry: RangeEntry, message_swarm_s: float) -> None:
+        # a distance belongs to the message's round or before it; one stamped later would pin
+        # its pair as "freshest" against every later measurement
+        if a == b or entry.swarm_s > message_swarm_s + FUTURE_TOLERANCE_S:
+            self.rejected += 1
             return
         key = (a, b) if a < b else (b, a)
         old = self.pairs.get(key)
@@ -80,14 +92,14 @@ class RangeTable:
             self._put(self.own_id, r.peer_id, RangeEntry(
                 max(r.distance_mm, 0) * 1e-3, max(r.sigma_mm * 1e-3, MIN_SIGMA_M),
                 base_s + r.valid_at_offset_us * 1e-6, self.own_id, 0,
-                bool(int(r.flags) & 0x4)))
+                bool(int(r.flags) & 0x4)), base_s)
 
     def add_relayed(self, relayed: RelayedRanges) -> None:
         base_s = relayed.swarm_time_us * 1e-6
         for r in relayed.ranges:
             self._put(r.node_a, r.node_b, RangeEntry(
                 max(r.distance_mm, 0) * 1e-3, max(r.sigma_mm * 1e-3, MIN_SIGMA_M),
-                base_s + r.valid_at_offset_us * 1e-6, r.node_a, r.hops, False))
+                base_s + r.valid_at_offset_us * 1e-6, r.node_a, r.hops, False), base_s)
 
     def add_peer_states(self, states: PeerStates) -> None:
         base_s = states.swarm_time_us * 1e-6
@@ -106,7 +118,8 @@ class RangeTable:
     def snapshot(self, swarm_s: float, max_age_s: float, nodes: tuple[int, ...] | None = None) -> Snapshot:
         """Ranges no older than max_age_s at swarm_s, over `nodes` (default: every node that has
         a usable range, plus this board)."""
-        fresh = {k: e for k, e in self.pairs.items() if swarm_s - e.swarm_s <= max_age_s}
+        fresh = {k: e for k, e in self.pairs.items()
+                 if -FUTURE_TOLERANCE_S <= swarm_s - e.swarm_s <= max_age_s}
         if nodes is None:
             ids = {self.own_id}
             for a, b in fresh:

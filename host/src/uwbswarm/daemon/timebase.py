@@ -17,7 +17,8 @@ import numpy as np
 from uwbswarm_protocol import TimeSync
 
 WINDOW = 256           # pairs kept for the fit: about 25 s at 10 reports per second
-JUMP_S = 0.05          # a pair this far off the fit is a new clock, not latency
+JUMP_S = 0.05          # a pair this far off the fit is a new clock, or (late) a stall
+LATE_RUN_IS_JUMP = 5   # this many late pairs in a row: the clock jumped forward
 MIN_RATE, MAX_RATE = 0.999, 1.001  # crystals are within 1000 ppm of the daemon's clock
 
 
@@ -35,16 +36,27 @@ class ClockFit:
         self.rate = 1.0
         self.offset = 0.0
         self.resets = 0
+        self._late_run = 0
 
     @property
     def ready(self) -> bool:
         return len(self._x) >= 1
 
     def add(self, x: float, y: float) -> None:
-        if self._x and (x <= self._x[-1] or abs(y - self.map(x)) > JUMP_S):
-            self._x.clear()
-            self._y.clear()
-            self.resets += 1
+        if self._x:
+            off_s = y - self.map(x)
+            # Early beyond the fit, or a clock running backwards: the clock itself jumped. Late:
+            # usually latency (a daemon that stalled), which the fit must not learn from; only
+            # when it persists is it a jump.
+            late = off_s > JUMP_S
+            self._late_run = self._late_run + 1 if late else 0
+            if x <= self._x[-1] or off_s < -JUMP_S or self._late_run >= LATE_RUN_IS_JUMP:
+                self._x.clear()
+                self._y.clear()
+                self._late_run = 0
+                self.resets += 1
+            elif late:
+                return
         self._x.append(x)
         self._y.append(y)
         xs = np.fromiter(self._x, dtype=np.float64)
