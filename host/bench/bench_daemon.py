@@ -150,8 +150,8 @@ def report_bytes(truth: np.ndarray, swarm_us: int, rng: np.random.Generator, seq
 
 
 def run_cycles(cycles: int, seed: int, recorder: Any) -> tuple[np.ndarray, np.ndarray, int, float]:
-    """Step times and latencies to the setpoint (s) of the cycles after warm-up, cycles with a
-    fix, final own error (m)."""
+    """CPU time of each step (thread time) and latency to its setpoint (wall, s) of the cycles
+    after warm-up, cycles with a fix, final own error (m)."""
     rng = np.random.default_rng(seed)
     truth = swarm_positions(rng)
     anchors = {k: tuple(truth[k]) for k in range(3)}
@@ -170,15 +170,16 @@ def run_cycles(cycles: int, seed: int, recorder: Any) -> tuple[np.ndarray, np.nd
     for k in range(cycles + 20):
         now_s = 1.0 + k * PERIOD_S
         data = report_bytes(truth, round(now_s * 1e6), rng, k)
+        cpu0 = time.thread_time()
         t0 = time.perf_counter()
         transport.port.queued += data
         sent_before = len(fc.setpoints)
         daemon.step(now_s)
-        t1 = time.perf_counter()
+        cpu1 = time.thread_time()
         if k >= 20:
             # (after the first 20, in which the clock fit warms up)
             assert len(fc.setpoints) == sent_before + 1, f"cycle {k}: the report's cycle sent no setpoint"
-            step_s.append(t1 - t0)
+            step_s.append(cpu1 - cpu0)
             latency_s.append(fc.sent_at_s - t0)
             ok += int(daemon.estimate is not None and daemon.estimate.ok)
     est = daemon.estimate
