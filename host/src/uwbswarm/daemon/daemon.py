@@ -272,14 +272,15 @@ class Daemon:
                    f"({plan.duration_s:.1f} s, target {np.round(targets[row], 2).tolist()})")
 
     def send_command(self, kind: CommandKind, now_s: float, *, hop_limit: int = 3,
-                     altitude_m: float | None = None) -> int | None:
+                     **fields: Any) -> int | None:
         """Broadcast an operator command through this node's board (the ground station's job);
-        returns its sequence number, or None when the board link is down."""
+        fields are the kind's parameters (commands.encode_body); returns its sequence number, or
+        None when the board link is down. A field the body cannot carry raises CommandError."""
         from uwbswarm_protocol import Send
 
         from .commands import encode_body
 
-        body = encode_body(kind, altitude_m=altitude_m)
+        body = encode_body(kind, **fields)
         self.mission.last_command_seq = (self.mission.last_command_seq % 65535) + 1
         seq = self.mission.last_command_seq
         if self.board.send(Send(command_seq=seq, kind=kind, hop_limit=hop_limit, body=body), now_s) is None:
@@ -287,7 +288,7 @@ class Daemon:
                        f"command {kind.name.lower()} not sent: board link {self.board.state}")
             return None
         self.log("/commands", now_s, {"kind": kind.name.lower(), "seq": seq, "origin": self.settings.node_id,
-                                      "fields": {"altitude_m": altitude_m, "sent": True}})
+                                      "fields": {**fields, "sent": True}})
         self.event(now_s, "info", f"sent command {seq}: {kind.name.lower()}")
         return seq
 
