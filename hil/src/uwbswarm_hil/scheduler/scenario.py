@@ -34,6 +34,9 @@ air's imperfections. Loaded into frozen dataclasses; every error names the file 
     args = "slot=1"          # the program's --arg (test options)
     on_s = 0.5               # powers up at 0.5 s (default 0: a node joining later)
     off_s = 1.5              # powers down at 1.5 s for good (default: never; a node leaving)
+
+    [closed_loop]            # drones, daemons and an operator flying on these nodes: kept here as
+                             # the raw table, read by uwbswarm_hil.closed_loop.scenario
 """
 
 from __future__ import annotations
@@ -88,6 +91,9 @@ class Scenario:
     nodes: tuple[NodeSpec, ...]
     positions: Positions
     nlos_pairs: tuple[tuple[int, int], ...] = field(default=())
+    # the raw [closed_loop] table (validated by uwbswarm_hil.closed_loop.scenario), None for a
+    # ranging scenario
+    closed_loop: Mapping[str, Any] | None = field(default=None, compare=False)
 
     @property
     def n_nodes(self) -> int:
@@ -267,11 +273,12 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scena
         if pair is None or len(pair) != 2 or pair[0] == pair[1] or not all(p in names for p in pair):
             raise ScenarioError(f"{source}: {t.key('nodes')}: must name two different nodes, got {pair!r}")
         pairs.append((names.index(pair[0]), names.index(pair[1])))
+    closed_loop = top.get("closed_loop", dict)
     top.finish(source)
     return Scenario(name=name, source=source, seconds=seconds, seed=seed, program=program,
                     profile=PROFILES[profile_name], max_nodes=max_nodes, slot_us=slot_us, pan_id=pan_id,
                     channel=channel, loss=loss, nodes=tuple(nodes), positions=positions,
-                    nlos_pairs=tuple(pairs))
+                    nlos_pairs=tuple(pairs), closed_loop=closed_loop)
 
 
 def load_scenario(path: str | Path) -> Scenario:
