@@ -128,7 +128,9 @@ class AckTracker:
                     notices.append(Notice("info", command.summary(now_s, self.timeout_s) + late))
             elif command.overdue(now_s, self.timeout_s) and command.said != "overdue":
                 command.said = "overdue"
-                notices.append(Notice("warning", command.summary(now_s, self.timeout_s)))
+                # said as of the timeout (the table shows the age growing)
+                as_of_s = command.sent_s + self.timeout_s
+                notices.append(Notice("warning", command.summary(as_of_s, self.timeout_s)))
         return notices
 
     def unacknowledged(self, now_s: float) -> list[SentCommand]:

@@ -40,8 +40,8 @@ SHAPES = ("polygon", "pair", "single", "line", "v", "grid")
 _FORM_KEYS = {"spacing": "spacing", "alt": "alt", "altitude": "alt", "heading": "heading",
               "centre": "centre", "center": "centre"}
 
-MAX_ALTITUDE_M = 6553.5      # u16 decimetres
-MAX_SPACING_M = 6553.5       # u16 decimetres
+MIN_ALTITUDE_M, MAX_ALTITUDE_M = 1.0, 6000.0   # as the bodies take them: a formation on the ground is none
+MIN_SPACING_M, MAX_SPACING_M = 0.1, 6553.5     # u16 decimetres
 MAX_HORIZONTAL_M = 100_000.0  # well inside i32 centimetres (21 474 km); no swarm flies further
 MAX_UP_M = 327.67            # i16 centimetres
 MAX_ROTATE_DEG = 180.0       # i16 centidegrees hold 327.67; a larger turn is the other way round
@@ -100,11 +100,11 @@ def _within(limit: float, unit: str) -> Callable[[float], str | None]:
     return lambda v: None if abs(v) <= limit else f"is out of range (at most {limit:g} {unit} either way)"
 
 
-def _positive(limit: float, unit: str) -> Callable[[float], str | None]:
+def _between(low: float, high: float, unit: str) -> Callable[[float], str | None]:
     def check(v: float) -> str | None:
-        if v <= 0:
-            return "must be above 0"
-        return None if v <= limit else f"is too large (at most {limit:g} {unit})"
+        if v < low:
+            return f"is too small (at least {low:g} {unit})"
+        return None if v <= high else f"is too large (at most {high:g} {unit})"
     return check
 
 
@@ -143,8 +143,8 @@ def _form(words: list[str]) -> dict[str, Any]:
                                   _within(MAX_HORIZONTAL_M, "m")) for k, axis in ((1, "east"), (2, "north"))]
             i += 3
             continue
-        what, check = {"spacing": ("the spacing in metres", _positive(MAX_SPACING_M, "m")),
-                       "alt": ("the altitude in metres", _positive(MAX_ALTITUDE_M, "m")),
+        what, check = {"spacing": ("the spacing in metres", _between(MIN_SPACING_M, MAX_SPACING_M, "m")),
+                       "alt": ("the altitude in metres", _between(MIN_ALTITUDE_M, MAX_ALTITUDE_M, "m")),
                        "heading": ("the heading in degrees", _any)}[key]
         given[key] = [_number("form", what, _word(rest, i + 1), check)]
         i += 2
@@ -174,7 +174,7 @@ def parse_command(line: str) -> OperatorCommand:
     fields: dict[str, Any]
     if kind == "takeoff":
         fields = {"altitude_m": _number(kind, "the altitude in metres", _word(rest, 0),
-                                        _positive(MAX_ALTITUDE_M, "m"))}
+                                        _between(MIN_ALTITUDE_M, MAX_ALTITUDE_M, "m"))}
         _no_more(kind, rest[1:])
     elif kind == "form":
         fields = _form(rest)
