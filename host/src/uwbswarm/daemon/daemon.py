@@ -34,7 +34,7 @@ from uwbswarm_protocol import (
     TimeSync,
 )
 
-from uwbswarm.formation import Plan
+from uwbswarm.formation import Limits, Plan
 from uwbswarm.geodesy import GeodeticOrigin, enu_to_wgs84, wgs84_to_enu
 
 from .board_link import BoardLink
@@ -72,6 +72,8 @@ class DaemonSettings:
     min_altitude_m: float = 2.0
     max_altitude_m: float = 120.0
     max_range_m: float = 200.0
+    limits: Limits | None = None        # the formation planner's limits (separation, speeds)
+    breach_horizon_s: float = 2.0       # a predicted separation breach this soon stops the motion
 
 
 @dataclass
@@ -86,6 +88,8 @@ class Mission:
     operation: Any = None
     hold_fc_enu_m: NDArray[np.float64] | None = None
     hold_at_next_fix: bool = False
+    swarm_plan: Any = None              # uwbswarm.swarm.PlanMessage being flown
+    swarm_plan_start_enu_m: NDArray[np.float64] | None = None
 
 
 @dataclass
@@ -148,6 +152,16 @@ class Daemon:
         self._mode_op: Any = None
         self._next_scene_s = float("-inf")
         self._seen_commands: dict[tuple[int, int], float] = {}
+        from uwbswarm.swarm import Coordinator
+
+        self.limits = settings.limits if settings.limits is not None else Limits(
+            min_altitude_m=settings.min_altitude_m, max_altitude_m=settings.max_altitude_m,
+            max_range_m=settings.max_range_m)
+        self.coordinator = Coordinator(settings.node_id, self.limits)
+        self._send_seq = 0
+        self._breach_pairs: list[tuple[int, int]] = []
+        self.coordinator_plan_nodes: tuple[int, ...] = ()
+        self.plan_targets: dict[int, Any] = {}  # node -> ENU target of the plan last heard
         self._offboard_requested = False
         self._origin_op: Any = None
         if fc is not None and recorder is not None and hasattr(fc, "set_message_hook"):
@@ -281,8 +295,8 @@ class Daemon:
         from .commands import encode_body
 
         body = encode_body(kind, **fields)
-        self.mission.last_command_seq = (self.mission.last_command_seq % 65535) + 1
-        seq = self.mission.last_command_seq
+        self._send_seq = (self._send_seq % 65535) + 1
+        seq = self._send_seq
         if self.board.send(Send(command_seq=seq, kind=kind, hop_limit=hop_limit, body=body), now_s) is None:
             self.event(now_s, "warning",
                        f"command {kind.name.lower()} not sent: board link {self.board.state}")
@@ -308,6 +322,9 @@ class Daemon:
         if key in self._seen_commands:
             return
         self._seen_commands[key] = now_s
+        if command.kind is CommandKind.PLAN:
+            self._on_plan_command(now_s, command)
+            return
         self.mission.last_command_seq = command.seq
         self.log("/commands", now_s, {"kind": command.kind.name.lower(), "seq": command.seq,
                                       "origin": command.origin_node,
@@ -322,12 +339,171 @@ class Daemon:
                        f"command {command.seq} ({command.kind.name.lower()}) refused: {error}")
 
     def _act_on(self, now_s: float, command: Command) -> None:
+        if command.kind in (CommandKind.FORM, CommandKind.MOVE, CommandKind.ROTATE, CommandKind.HOLD,
+                            CommandKind.LAND, CommandKind.RETURN_AND_LAND):
+            self._coordinate(now_s, command)
         if command.kind is CommandKind.TAKEOFF and command.altitude_m is not None:
             self.takeoff(command.altitude_m, now_s)
         elif command.kind is CommandKind.HOLD:
             self.hold(now_s)
         elif command.kind in (CommandKind.LAND, CommandKind.RETURN_AND_LAND):
             self.land(now_s)
+
+    # ------------------------------------------------------------------ acting as one swarm
+
+    def _swarm_now(self, now_s: float) -> float | None:
+        return self.timebase.local_to_swarm_s(now_s) if self.timebase.synced else None
+
+    def live_set(self, now_s: float) -> Any:
+        """The live drones (uwbswarm.swarm.LiveSet) as this node hears them."""
+        from uwbswarm.swarm import LiveSet
+
+        swarm_now = self._swarm_now(now_s)
+        if swarm_now is None:
+            return LiveSet.of((), 0.0)
+        own = self._health(now_s) if self.fc is not None and self.settings.role == "drone" else None
+        return LiveSet.build(self.table.peers, swarm_now, own_id=self.settings.node_id, own_health=own,
+                             exclude=tuple(self.settings.anchors_enu_m))
+
+    def _estimates(self) -> dict[int, Any]:
+        from uwbswarm.swarm import estimates_from
+
+        if self.estimate is None:
+            return {}
+        return estimates_from(self.estimate.node_ids, self.estimate.positions_enu_m)
+
+    def _coordinate(self, now_s: float, command: Command) -> None:
+        from uwbswarm.swarm import PlanRefusedError
+
+        swarm_now = self._swarm_now(now_s)
+        if swarm_now is None:
+            self.event(now_s, "warning", f"{command.kind.name.lower()} not coordinated: no swarm time")
+            return
+        live = self.live_set(now_s)
+        try:
+            plan = self.coordinator.on_operator(command, self._estimates(), live, swarm_now)
+        except PlanRefusedError as error:
+            self.event(now_s, "warning", f"{command.kind.name.lower()} refused by the leader: {error}")
+            return
+        if plan is not None:
+            self._publish_plan(now_s, plan)
+
+    def _publish_plan(self, now_s: float, plan: Any) -> None:
+        """The leader's plan: broadcast it and fly it (it is already the coordinator's plan)."""
+        from uwbswarm_protocol import Send
+
+        self._send_seq = (self._send_seq % 65535) + 1
+        body = plan.encode()
+        if self.board.send(Send(command_seq=self._send_seq, kind=CommandKind.PLAN, hop_limit=3, body=body),
+                           now_s) is None:
+            self.event(now_s, "warning", f"plan {plan.plan_id} not sent: board link {self.board.state}")
+        self.event(now_s, "info", f"leader: published plan {plan.plan_id} for nodes {list(plan.node_ids)}")
+        self._adopt_plan(now_s, plan)
+
+    def _on_plan_command(self, now_s: float, command: Command) -> None:
+        from uwbswarm.swarm import PlanMessage
+
+        try:
+            plan = PlanMessage.from_command(command)
+        except (CommandError, ValueError) as error:
+            self.event(now_s, "warning", f"plan from node {command.origin_node} refused: {error}")
+            return
+        if self.coordinator.on_plan(plan):
+            self._adopt_plan(now_s, plan)
+
+    def _adopt_plan(self, now_s: float, plan: Any) -> None:
+        m = self.mission
+        m.plan = None
+        m.swarm_plan, m.swarm_plan_start_enu_m = plan, None
+        self.plan_targets = dict(zip(plan.node_ids, plan.targets_enu_m(), strict=True))
+        swarm_now = self._swarm_now(now_s) or plan.start_swarm_s
+        self.log("/plan", now_s, {"plan_id": plan.plan_id, "start_swarm_s": plan.start_near(swarm_now),
+                                  "duration_s": plan.duration_s, "node_ids": list(plan.node_ids),
+                                  "targets_enu_m": plan.targets_enu_m(), "shape": plan.formation.shape})
+        if self.settings.node_id in plan.node_ids:
+            target = np.round(plan.target_of(self.settings.node_id), 2).tolist()
+            self.event(now_s, "info", f"flying plan {plan.plan_id} ({plan.formation.shape}, "
+                       f"{plan.duration_s:.1f} s, target {target})")
+        elif self.settings.role == "drone":
+            self.event(now_s, "warning", f"plan {plan.plan_id} has no place for this drone: holding")
+            m.swarm_plan = None
+            m.hold_at_next_fix = True
+
+    def _swarm_plan_target(self, now_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        m = self.mission
+        plan, swarm_now = m.swarm_plan, self._swarm_now(now_s)
+        if plan is None or swarm_now is None:
+            return None
+        own = self.settings.node_id
+        start_s = plan.start_near(swarm_now)
+        if swarm_now < start_s or m.swarm_plan_start_enu_m is None:
+            if swarm_now < start_s:
+                return None  # not started: stay on the hover point
+            # the start of the line: where this drone was holding (the leader planned from its
+            # estimates of the same)
+            here = m.hover_enu_m if m.hover_enu_m is not None else (
+                None if self.estimate is None else self.estimate.own_enu_m)
+            if here is None:
+                return None
+            m.swarm_plan_start_enu_m = np.array(here, dtype=float)
+        position, velocity = plan.state_at(own, swarm_now, m.swarm_plan_start_enu_m)
+        if swarm_now >= plan.end_near(swarm_now):
+            m.hover_enu_m = plan.target_of(own)
+            m.swarm_plan = None
+            self.event(now_s, "info", f"plan {plan.plan_id} done; holding at its target")
+            return m.hover_enu_m, np.zeros(3)
+        return position, velocity
+
+    def _membership(self, now_s: float) -> None:
+        """On the leader: re-plan the active formation when the live drones changed."""
+        from uwbswarm.swarm import PlanRefusedError
+
+        swarm_now = self._swarm_now(now_s)
+        if swarm_now is None:
+            return
+        self.coordinator_plan_nodes = self.coordinator.plan.node_ids if self.coordinator.plan else ()
+        try:
+            plan = self.coordinator.on_membership(self.live_set(now_s), self._estimates(), swarm_now)
+        except PlanRefusedError as error:
+            self.event(now_s, "warning", f"leader: {error}")
+            return
+        if plan is not None:
+            before = self.coordinator_plan_nodes
+            lost = sorted(set(before) - set(plan.node_ids))
+            self.event(now_s, "warning" if lost else "info",
+                       f"leader: the swarm changed{f' (lost {lost})' if lost else ''}: re-forming")
+            self._publish_plan(now_s, plan)
+
+    def _separation_watch(self, now_s: float) -> list[tuple[int, int]]:
+        """Pairs with this drone predicted closer than the minimum separation within the
+        horizon, on the estimated positions and the velocities the drones broadcast."""
+        from uwbswarm.swarm import predicted_breach
+
+        est = self.estimate
+        if est is None or est.own_enu_m is None or self.fc is None:
+            return []
+        own = self.settings.node_id
+        ids, rows, vels = [], [], []
+        for k, node in enumerate(est.node_ids):
+            p = est.positions_enu_m[k]
+            if node in self.settings.anchors_enu_m or not np.isfinite(p).all():
+                continue
+            if node == own:
+                vn, ve, vd = self.fc.telemetry.vel_ned_mps or (np.nan, np.nan, np.nan)
+                v = (ve, vn, -vd)
+            elif node in self.table.peers:
+                st = self.table.peers[node].state
+                v = (st.vel_east_cmps / 100, st.vel_north_cmps / 100, st.vel_up_cmps / 100)
+            else:
+                continue
+            ids.append(node)
+            rows.append(p)
+            vels.append(v)
+        if own not in ids or len(ids) < 2:
+            return []
+        pairs = predicted_breach(np.array(rows), np.array(vels, dtype=float), self.limits.min_separation_m,
+                                 self.settings.breach_horizon_s)
+        return [(ids[i], ids[j]) for i, j in pairs if own in (ids[i], ids[j])]
 
     # ------------------------------------------------------------------ the step
 
@@ -444,16 +620,29 @@ class Daemon:
                 self.event(now_s, "error", f"landing not confirmed: {op.reason}; asking again")
                 self.mission.operation = self.fc.land(now_s)
 
-    def _send_state(self, now_s: float) -> None:
-        state = DroneState()
+    def _health(self, now_s: float) -> HealthFlags:
         health = HealthFlags(0)
         t = self.fc.telemetry if self.fc is not None else None
         if t is not None and self.fc.link_ok(now_s):
             health |= HealthFlags.FC_LINK_OK
             if t.armed:
                 health |= HealthFlags.ARMED
-            if self.mission.phase in ("airborne", "taking_off", "landing"):
+            # airborne in the swarm's sense: flying and available for formations (a drone taking
+            # off or landing is not given a place)
+            if self.mission.phase == "airborne" and self.watchdog.state != "land":
                 health |= HealthFlags.AIRBORNE
+            if t.battery_pct is not None and t.battery_pct < 20:
+                health |= HealthFlags.LOW_BATTERY
+        if self.estimate is not None and self.estimate.ok:
+            health |= HealthFlags.POSITION_OK
+        if self.settings.position_source == "uwb":
+            health |= HealthFlags.GPS_DENIED
+        return health
+
+    def _send_state(self, now_s: float) -> None:
+        state = DroneState()
+        t = self.fc.telemetry if self.fc is not None else None
+        if t is not None and self.fc.link_ok(now_s):
             up = self.mission.home_up_m + (t.alt_rel_m or 0.0)
             state.altitude_cm = max(-100000, min(1000000, round(up * 100)))
             state.heading_cdeg = round((t.heading_deg or 0.0) % 360.0 * 100) % 36000
@@ -467,14 +656,9 @@ class Daemon:
                 state.gps_height_cm = round((t.alt_amsl_m or 0.0) * 100)
             state.gps_hacc_cm = 65535 if t.gps_hacc_m is None else min(65534, round(t.gps_hacc_m * 100))
             state.battery_pct = max(0, min(100, round(t.battery_pct if t.battery_pct is not None else 0)))
-            if t.battery_pct is not None and t.battery_pct < 20:
-                health |= HealthFlags.LOW_BATTERY
         else:
             state.gps_hacc_cm = 65535
-        if self.estimate is not None and self.estimate.ok:
-            health |= HealthFlags.POSITION_OK
-        if self.settings.position_source == "uwb":
-            health |= HealthFlags.GPS_DENIED
+        health = self._health(now_s)
         state.health = health
         state.acked_command_seq = self.mission.last_command_seq
         self.board.send(SetState(state=state), now_s)
@@ -552,6 +736,8 @@ class Daemon:
         elif change == "ok":
             self.event(now_s, "info", "data fresh again; resuming")
             self.mission.hold_fc_enu_m = None
+        if airborne and fresh:
+            self._membership(now_s)
         if airborne:
             self._fly(now_s, fresh, fc_enu)
         elif not airborne and fresh:
@@ -593,6 +779,10 @@ class Daemon:
 
     def _target(self, now_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
         m = self.mission
+        if m.swarm_plan is not None:
+            flying = self._swarm_plan_target(now_s)
+            if flying is not None:
+                return flying
         if m.plan is not None and self.timebase.synced:
             swarm_now = self.timebase.local_to_swarm_s(now_s)
             positions, velocities = m.plan.state_at(swarm_now)
@@ -616,13 +806,23 @@ class Daemon:
     def _fly(self, now_s: float, fresh: bool, fc_enu: NDArray[np.float64] | None) -> None:
         if self.mission.phase != "airborne":
             return
-        if self.watchdog.state == "hold" or not fresh:
+        breach = self._separation_watch(now_s) if fresh else []
+        if breach and not self._breach_pairs:
+            self.event(now_s, "warning", "separation breach predicted with node(s) "
+                       f"{sorted({n for pair in breach for n in pair} - {self.settings.node_id})}: stopping")
+            self.mission.hold_fc_enu_m = fc_enu
+        elif not breach and self._breach_pairs:
+            self.event(now_s, "info", "separation clear again; resuming")
+            self.mission.hold_fc_enu_m = None
+        self._breach_pairs = breach
+        if self.watchdog.state == "hold" or not fresh or breach:
             hold = self.mission.hold_fc_enu_m if self.mission.hold_fc_enu_m is not None else fc_enu
             if hold is None:
                 return
             self.mission.hold_fc_enu_m = hold
             self.stale_setpoints_refused += 1
-            self._send_setpoint(now_s, hold, None, reason=f"hold: {self.watchdog.why}",
+            why = self.watchdog.why or ("separation breach predicted" if breach else "")
+            self._send_setpoint(now_s, hold, None, reason=f"hold: {why}",
                                 data_age_s=float("-inf"))
             return
         target = self._target(now_s)
@@ -631,7 +831,8 @@ class Daemon:
         position, velocity = target
         age_s = self.estimate.data_age_s if self.estimate is not None else float("inf")
         self._send_setpoint(now_s, self.guidance.to_fc(position), velocity, data_age_s=age_s,
-                            reason="plan" if self.mission.plan is not None else "hover")
+                            reason="hover" if self.mission.plan is None and self.mission.swarm_plan is None
+                            else "plan")
         self._watch_acceptance(now_s)
         if self.estimate is not None and self.estimate.own_enu_m is not None:
             self.log("/formation/error", now_s, {"node_id": self.settings.node_id,
