@@ -170,6 +170,8 @@ class Console:
     def update(self, now_s: float, *, observe: bool = True) -> None:
         d = self.daemon
         swarm_now = d.timebase.local_to_swarm_s(now_s) if d.timebase.synced else None
+        # the targets of the plan the ground station last heard from the leader
+        self.targets = dict(getattr(d, "plan_targets", {}) or self.targets)
         self.rows = drone_rows(d.table.peers, d.table.heard_s, swarm_now, d.estimate, exclude=self.exclude,
                                targets=self.targets)
         if not observe:
