@@ -15,6 +15,13 @@ frames both ways, the radio's sensitivity being defined at 1% packet error), ran
 std, p95 of |error|, worst_pair_mean; over the pairs in range, and as range_error_every_pair_m
 over every range received), gap_rounds_p99, pairs_never_ranged, lost_frames (frames an in-range
 receiver did not decode). The first 0.25 s (joining) are left out of the figures.
+
+A scenario with a [closed_loop] table (uwbswarm_hil.closed_loop.scenario) flies: one daemon per
+drone on its simulated flight controller, the ground station's daemon sending the operator's
+commands at their times, the failures injected; a line per virtual second shows the phases, the
+smallest separation and the formation error. DIR gets summary.json (collisions, min_separation_m,
+time_to_formation_s, formation_error_m, localization_error_m, commands_acknowledged, ...),
+flight.png, events.log, each daemon's MCAP log and the air's files as above.
 """
 
 from __future__ import annotations
@@ -81,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     try:
         scenario = load_scenario(args.scenario)
+        from uwbswarm_hil.closed_loop.scenario import closed_loop_spec
+
+        closed_loop = closed_loop_spec(scenario)
     except (ScenarioError, OSError) as error:
         print(f"uwbswarm: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -89,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return EXIT_BAD_INPUT
     seconds = args.seconds if args.seconds is not None else scenario.seconds
+    if closed_loop is not None:
+        return _run_closed_loop(scenario, args, seconds)
     if seconds <= WARMUP_S:
         print(f"uwbswarm: error: the run must be longer than the {WARMUP_S} s it takes to join",
               file=sys.stderr)
@@ -104,6 +116,22 @@ def run(args: argparse.Namespace) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     print(f"uwbswarm sim: {out / 'summary.json'}")
     print(json.dumps(summary, indent=2, allow_nan=False))
+    return 0
+
+
+def _run_closed_loop(scenario: Any, args: argparse.Namespace, seconds: float) -> int:
+    from uwbswarm_hil.closed_loop.runner import run_scenario_closed_loop
+
+    out = Path(args.out) if args.out else Path("out") / scenario.name
+    say = (lambda _text: None) if args.quiet else print
+    try:
+        binary = ensure_binary(scenario.program, print)
+        result = run_scenario_closed_loop(scenario, binary, out, seed=args.seed, seconds=seconds, say=say)
+    except (RuntimeError, OSError, TimeoutError) as error:
+        print(f"uwbswarm: error: {error}", file=sys.stderr)
+        return 1
+    print(f"uwbswarm sim: {out / 'summary.json'}, {out / 'flight.png'}, logs in {out}")
+    print(json.dumps(result.summary, indent=2, allow_nan=False))
     return 0
 
 
