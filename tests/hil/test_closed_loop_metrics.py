@@ -222,3 +222,21 @@ def test_summary_fields() -> None:
     none = summarize(samples, commands[:1], {}, min_separation_m=5.0, formation_tolerance_m=1.5)
     assert none["time_to_formation_s"] is None and none["formation_error_m"] == {
         "final_rms": None, "max_after_formed": None}
+
+
+def test_reformation_after_a_loss() -> None:
+    truth, cols = formation_run()
+    failed = np.zeros((30, 2), bool)
+    failed[10:, 1] = True                       # drone 4 lost at 1.0 s
+    commands = [SentCommand(0.0, "takeoff", 1), SentCommand(0.3, "form", 2)]
+    # the survivors keep flying the old plan: not a re-formation
+    summary = summarize(make(truth, failed=failed, **cols), commands, {4: 1.0}, min_separation_m=5.0,
+                        formation_tolerance_m=1.5)
+    assert summary["reformations"] == [{"node": 4, "failed_at_s": 1.0, "reformed_at_s": None,
+                                        "time_to_reform_s": None}]
+    # the leader's new plan from 1.2 s, at its target from 1.7 s
+    cols["plan_since_s"][12:, 0] = 1.2
+    summary = summarize(make(truth, failed=failed, **cols), commands, {4: 1.0}, min_separation_m=5.0,
+                        formation_tolerance_m=1.5)
+    assert summary["reformations"][0]["reformed_at_s"] == pytest.approx(1.7)
+    assert summary["reformations"][0]["time_to_reform_s"] == pytest.approx(0.7)

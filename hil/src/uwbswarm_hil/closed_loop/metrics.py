@@ -18,6 +18,8 @@ it. `summarize` turns those into summary.json's figures:
   of true position minus where the plan wants the drone at that instant (a re-formation after a
   loss is flown on a plan: its transit is not an error, straying from it is).
 - localization_error_m: rms and max of the daemons' own estimates minus truth, live drones.
+- reformations: per injected failure, when the others were formed again (the same test as
+  time_to_formation_s, from the failure), or null.
 - commands_acknowledged: commands sent whose seq every drone acknowledged (its broadcast
   `acked_command_seq` reached it), out of those sent; a drone whose failure was injected before it
   acknowledged is excused.
@@ -292,6 +294,16 @@ def summarize(samples: Samples, commands: Sequence[SentCommand], failed_at_s: Ma
     error = formation_error(samples, formed_s, end_s) if last_formation_s is not None else {
         "final_rms": None, "max_after_formed": None}
     loc = localization_error(samples)
+    reformations = []
+    for node, failed_s in sorted(failed_at_s.items(), key=lambda item: (item[1], item[0])):
+        # the swarm re-forming without the lost drone: a plan taken up after the loss, flown
+        landing = [c.at_s for c in commands if c.kind in LANDING_KINDS and c.at_s > failed_s]
+        until_s = min(landing) if landing else float(samples.t_s[-1]) if samples.t_s.size else failed_s
+        again_s = None if last_formation_s is None else formed_at(samples, failed_s, formation_tolerance_m)
+        if again_s is not None and again_s > until_s:
+            again_s = None
+        reformations.append({"node": node, "failed_at_s": _round(failed_s), "reformed_at_s": _round(again_s),
+                             "time_to_reform_s": None if again_s is None else _round(again_s - failed_s)})
     final_on_ground = samples.on_ground[-1] if samples.t_s.size else np.zeros(len(samples.node_ids), bool)
     return {
         "drones": len(samples.node_ids),
@@ -310,6 +322,7 @@ def summarize(samples: Samples, commands: Sequence[SentCommand], failed_at_s: Ma
         "formation_error_m": {k: _round(v) for k, v in error.items()},
         "localization_error_m": {"rms": _round(loc["rms"]), "max": _round(loc["max"]),
                                  "samples": loc["samples"]},
+        "reformations": reformations,
         "commands_acknowledged": commands_acknowledged(samples, commands, failed_at_s),
         "on_ground_at_end": [n for n, g in zip(samples.node_ids, final_on_ground, strict=True) if g],
     }
