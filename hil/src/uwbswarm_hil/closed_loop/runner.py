@@ -265,6 +265,14 @@ def run_scenario_closed_loop(scenario: Scenario, binary: Path, out: Path, *, see
     import json
 
     out.mkdir(parents=True, exist_ok=True)
+    # The recorder never overwrites a log (a restarted daemon keeps its flight's): a previous
+    # run's logs here would sit beside this run's as drone-3-001.mcap. `out` is this run's, as
+    # its summary.json and air.pcap are.
+    stale = sorted([*out.glob("drone-*.mcap"), *out.glob("ground-station*.mcap")])
+    for path in stale:
+        path.unlink()
+    if stale:
+        say(f"uwbswarm sim: removed {len(stale)} MCAP logs of a previous run in {out}")
     result = ClosedLoopRunner(scenario, binary, out, seed=seed, seconds=seconds, say=say).run()
     (out / "summary.json").write_text(json.dumps(result.summary, indent=2, allow_nan=False) + "\n")
     with open(out / "events.log", "w", encoding="utf-8") as f:
