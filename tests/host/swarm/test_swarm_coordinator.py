@@ -97,6 +97,13 @@ def test_a_lost_drone_gives_the_others_an_n_minus_1_polygon(seed: int) -> None:
     np.testing.assert_allclose(targets.mean(axis=0), [50.0, 50.0, 30.0], atol=1e-9)
     assert pentagon.formation.shape == "polygon" and pentagon.start_swarm_s == pytest.approx(after_s + 1.0)
     _check_flight(pentagon, estimates, seed)
+    # the lost drone may still be up there, or fall straight down: no target and no line comes
+    # within the planning separation of that column
+    column = estimates[lost][:2]
+    for node in pentagon.node_ids:
+        a, b = estimates[node][:2], pentagon.target_of(node)[:2]
+        t = np.clip(np.dot(column - a, b - a) / max(np.dot(b - a, b - a), 1e-12), 0.0, 1.0)
+        assert np.linalg.norm(a + t * (b - a) - column) >= LIMITS.planning_separation_m - 1e-6, (seed, node)
     # the same drones again: nothing to do
     assert leader.on_membership(live, estimates, after_s + 0.5) is None
 

@@ -35,6 +35,11 @@ from uwbswarm.swarm.targets import Formation, enu_yaw_rad, shape_for_count
 START_DELAY_S = 1.0  # a PLAN is relayed within a few rounds of 25 ms; a second is ample
 RETRY_S = 1.0        # a refused re-formation for the same drones is tried again after this
 MAX_PLAN_ID = 65535
+# A lost drone may fall or land straight below where it was last seen: the places it may be are
+# a vertical column there, which re-formed targets and lines keep clear of by the planning
+# separation (horizontally). Headings tried, in degrees from the formation's own.
+OBSTACLE_HEADING_TRIES_DEG = (0, *(d for k in range(1, 10) for d in (20 * k, -20 * k)))
+OBSTACLE_SHIFTS_M = (0.0, 5.0, 10.0)  # then the centre moves away from the lost drones
 _TOLERANCE_M = 1e-9  # as uwbswarm.formation.plan.START_TOLERANCE_M: rounding, not distance
 
 _DISENGAGING = (CommandKind.HOLD, CommandKind.LAND, CommandKind.RETURN_AND_LAND)
@@ -85,6 +90,8 @@ class Coordinator:
         self.plan: PlanMessage | None = None
         self.max_plan_id = 0
         self._attempt: tuple[tuple[int, ...], float] | None = None
+        self.last_known: dict[int, NDArray[np.float64]] = {}   # node -> last estimated position
+        self.obstacles: dict[int, NDArray[np.float64]] = {}    # lost node -> where it was last seen
 
     # ------------------------------------------------------------------ every node
 
@@ -146,6 +153,9 @@ class Coordinator:
         not the current plan's, the active formation re-planned for them (None otherwise, and
         while disengaged). A refused re-formation raises PlanRefusedError once, and is tried again
         for the same drones only after `retry_s`."""
+        for node, value in estimates.items():
+            if value is not None and np.all(np.isfinite(np.asarray(value, dtype=float))):
+                self.last_known[int(node)] = np.asarray(value, dtype=float).ravel()
         if not self.engaged or self.formation is None or self.plan is None or not live.ids:
             return None
         if live.leader != self.own_id or set(live.ids) == set(self.plan.node_ids):
@@ -156,6 +166,12 @@ class Coordinator:
         self._attempt = (live.ids, now_swarm_s)
         lost = sorted(set(self.plan.node_ids) - set(live.ids))
         joined = sorted(set(live.ids) - set(self.plan.node_ids))
+        for node in lost:
+            seen = self.last_known.get(node)
+            if seen is not None:
+                self.obstacles[node] = seen
+        for node in joined:
+            self.obstacles.pop(node, None)
         try:
             return self._publish(self.formation, live, estimates, now_swarm_s, keep_shape=False)
         except PlanRefusedError as error:
@@ -195,18 +211,38 @@ class Coordinator:
         if self.plan is not None:
             start_s = max(start_s, self.plan.end_near(now_swarm_s))
         start_s = math.ceil(start_s * 1000.0) / 1000.0
-        flown = formation if keep_shape else formation.with_shape(shape_for_count(formation.shape, len(ids)))
+        shaped = formation if keep_shape else formation.with_shape(shape_for_count(formation.shape, len(ids)))
+        obstacles = np.array([p for node, p in self.obstacles.items() if node not in ids]).reshape(-1, 3)
         limits = self.limits
-        try:
-            planned = plan_formation(starts, shape=flown.shape, spacing_m=flown.spacing_m,
-                                     center_enu=flown.centre_enu_m,
-                                     heading_rad=enu_yaw_rad(flown.heading_deg), limits=limits,
-                                     objective="squared", start_time_s=start_s)
-        except PlanningError as error:
-            raise PlanRefusedError(_by_node_id(str(error), ids)) from None
-        if planned.repair is not None:
-            raise PlanRefusedError("the straight synchronized move is not safe and a plan carries "
-                                   f"only straight lines: {_by_node_id('; '.join(planned.notes), ids)}")
+        refusal = ""
+        away = np.zeros(3)
+        if len(obstacles):
+            offset = np.asarray(shaped.centre_enu_m, dtype=float)[:2] - obstacles[:, :2].mean(axis=0)
+            away[:2] = offset / max(float(np.linalg.norm(offset)), 1e-9)
+        tries = [(t, s) for s in OBSTACLE_SHIFTS_M for t in OBSTACLE_HEADING_TRIES_DEG] if len(obstacles) \
+            else [(0, 0.0)]
+        for turn_deg, shift_m in tries:
+            flown = shaped.turned(turn_deg) if turn_deg else shaped
+            if shift_m:
+                flown = flown.moved(shift_m * away)
+            try:
+                planned = plan_formation(starts, shape=flown.shape, spacing_m=flown.spacing_m,
+                                         center_enu=flown.centre_enu_m,
+                                         heading_rad=enu_yaw_rad(flown.heading_deg), limits=limits,
+                                         objective="squared", start_time_s=start_s)
+            except PlanningError as error:
+                raise PlanRefusedError(_by_node_id(str(error), ids)) from None
+            if planned.repair is not None:
+                raise PlanRefusedError("the straight synchronized move is not safe and a plan carries "
+                                       f"only straight lines: {_by_node_id('; '.join(planned.notes), ids)}")
+            goals = np.asarray(planned.targets_enu)  # row i: where drone ids[i] goes
+            clearance = _column_clearance(obstacles, starts, goals)
+            if clearance >= limits.planning_separation_m:
+                break
+            refusal = (f"every heading tried passes within {clearance:.1f} m of where a lost drone was "
+                       f"last seen (needs {limits.planning_separation_m:.1f} m)")
+        else:
+            raise PlanRefusedError(refusal)
         node_ids = [0] * len(ids)
         for row, slot in enumerate(planned.assignment.tolist()):
             node_ids[slot] = ids[row]
@@ -249,3 +285,18 @@ class Coordinator:
                                    f"{self.limits.planning_separation_m:.2f} m (min separation "
                                    f"{self.limits.min_separation_m:g} m plus twice the tracking "
                                    f"error {self.limits.tracking_error_m:g} m)")
+
+
+def _column_clearance(columns: NDArray[np.float64], begins: NDArray[np.float64],
+                      goals: NDArray[np.float64]) -> float:
+    """Smallest horizontal distance between any straight line begins[k] -> goals[k] and any
+    vertical column through `columns` (inf without columns)."""
+    if not len(columns) or not len(begins):
+        return math.inf
+    a, b = begins[:, None, :2], goals[:, None, :2]
+    c = columns[None, :, :2]
+    ab = b - a
+    length2 = np.maximum(np.sum(ab * ab, axis=-1), 1e-12)
+    t = np.clip(np.sum((c - a) * ab, axis=-1) / length2, 0.0, 1.0)
+    nearest = a + t[..., None] * ab
+    return float(np.min(np.linalg.norm(c - nearest, axis=-1)))
