@@ -14,7 +14,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 APT_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi libcmocka-dev clang libclang-rt-14-dev \
                 cppcheck tshark python3-venv
 
-.PHONY: all setup apt venv demo demo-pipeline test test-protocol test-firmware test-host test-e2e bench firmware \
+.PHONY: all setup apt venv demo demo-ranging demo-pipeline test test-protocol test-firmware test-host test-e2e bench firmware \
         lint clean
 
 all: test
@@ -54,7 +54,11 @@ include host/host.mk
 # The main job. Until the closed-loop swarm exists: six boards ranging on the emulated air (the
 # real firmware, virtual time), with a live table of the distance matrix and its error.
 demo: setup native
-	@$(VENV)/bin/uwbswarm sim --scenario hil/scenarios/ranging-6.toml --seed $${SEED:-1} --out out/demo
+	@$(VENV)/bin/uwbswarm sim --scenario hil/scenarios/demo.toml --seed $${SEED:-1} --out out/demo
+
+# The ranging alone: six boards on the ground and their distance matrix.
+demo-ranging: setup native
+	@$(VENV)/bin/uwbswarm sim --scenario hil/scenarios/ranging-6.toml --seed $${SEED:-1} --out out/demo-ranging
 
 # The pipeline after the boards: reports on the wire, localization, a safe formation plan.
 demo-pipeline: setup
