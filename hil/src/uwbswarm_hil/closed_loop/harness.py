@@ -16,6 +16,7 @@ from the same seed on a loaded machine and an idle one.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -66,10 +67,13 @@ class ClosedLoop:
     horizon_s: float = 120.0
     settings: Mapping[str, Any] = field(default_factory=dict)  # DaemonSettings overrides
     record: bool = True
+    # a clock to split a tick's cost by part (benchmarks pass time.perf_counter); None: no split
+    timer: Callable[[], float] | None = None
 
     def __post_init__(self) -> None:
         self.now_s = 0.0
         self._truth_logged_s = float("-inf")
+        self.spent_s = dict.fromkeys(("radio and firmware", "daemons", "flight controllers", "truth log"), 0.0)
         self.rigs: list[DroneRig] = []
         self.ground: Daemon | None = None
         self._recorders: list[Any] = []
@@ -156,18 +160,26 @@ class ClosedLoop:
 
     def tick(self) -> None:
         assert self.scheduler is not None
+        clock = self.timer
+        marks = [clock()] if clock is not None else []
         self.live.state_time_s = self.now_s
         t = round(self.now_s + self.tick_s, 9)
         self.scheduler.run_until_s(t)
         self.now_s = t
+        if clock is not None:
+            marks.append(clock())
         if self.ground is not None:
             self.ground.step(t)
         for rig in self.rigs:
             rig.fc.receive_until(rig.vehicle.datagrams_sent)
             rig.daemon.step(t)
+        if clock is not None:
+            marks.append(clock())
         for rig in self.rigs:
             rig.vehicle.receive_until(rig.fc.datagrams_sent)
             rig.vehicle.step(t)
+        if clock is not None:
+            marks.append(clock())
         if self._recorders and t - self._truth_logged_s >= TRUTH_EVERY_S - 1e-9:
             # the truth, in every log: what `uwbswarm plot` measures the estimates against
             self._truth_logged_s = t
@@ -176,7 +188,10 @@ class ClosedLoop:
                      "positions_enu_m": self.live(round(t * 1e12)).tolist()}
             for recorder in self._recorders:
                 recorder.write("/truth", t, truth)
-
+        if clock is not None:
+            marks.append(clock())
+            for part, (a, b) in zip(self.spent_s, itertools.pairwise(marks), strict=True):
+                self.spent_s[part] += b - a
     def run_until_s(self, t_s: float, until: Callable[[], bool] | None = None) -> bool:
         """Advance to t_s, or until `until()` holds (checked every tick); returns whether it held."""
         while self.now_s < t_s - 1e-9:
