@@ -32,6 +32,7 @@ from .live_positions import LivePositions
 
 SIGNING_EPOCH_UNIX_S = 1_800_000_000.0  # emulated runs sign as if it were 2027-01-15
 TRUTH_EVERY_S = 0.1
+PARTS = ("radio and firmware", "daemons", "flight controllers", "truth log")
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,7 @@ class ClosedLoop:
     def __post_init__(self) -> None:
         self.now_s = 0.0
         self._truth_logged_s = float("-inf")
-        self.spent_s = dict.fromkeys(("radio and firmware", "daemons", "flight controllers", "truth log"), 0.0)
+        self.spent_s = dict.fromkeys(PARTS, 0.0)
         self.rigs: list[DroneRig] = []
         self.ground: Daemon | None = None
         self._recorders: list[Any] = []
