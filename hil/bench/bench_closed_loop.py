@@ -87,7 +87,8 @@ def main() -> int:
             largest_realtime = n
     peak_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
                + resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
-    found = "none of these sizes" if largest_realtime is None else f"{largest_realtime} drones (+3 ground nodes)"
+    found = ("none of these sizes" if largest_realtime is None
+             else f"{largest_realtime} drones (+3 ground nodes)")
     print(f"  largest swarm in real time here: {found}; "
           f"peak resident memory {peak_mb:.0f} MB (this process + largest firmware process)")
     return 0
