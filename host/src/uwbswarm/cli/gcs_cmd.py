@@ -28,7 +28,6 @@ import argparse
 import signal
 import sys
 import time
-from pathlib import Path
 
 from uwbswarm.cli._input import EXIT_BAD_INPUT, InputError, read_text
 
@@ -47,15 +46,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def run(args: argparse.Namespace) -> int:
-    from uwbswarm.daemon.board_link import BoardLink
-    from uwbswarm.daemon.board_uri import BoardUriError
     from uwbswarm.daemon.config import ConfigError, load_config
     from uwbswarm.daemon.daemon import Daemon
     from uwbswarm.daemon.runner import run as run_loop
     from uwbswarm.gcs.console import Console, LineReader
     from uwbswarm.gcs.script import Script, ScriptError, parse_script
 
-    from .host_cmd import settings_from_config, transport_from_config
+    from .host_cmd import SetupError, open_board, open_recorder, settings_from_config
 
     try:
         config = load_config(args.config)
@@ -74,32 +71,16 @@ def run(args: argparse.Namespace) -> int:
             print(str(error), file=sys.stderr)
             return EXIT_BAD_INPUT
 
-    def clock_us() -> int:
-        return int(time.monotonic() * 1e6)
-
     try:
-        transport = transport_from_config(config, clock_us)
-    except (BoardUriError, OSError, ValueError) as error:
-        print(f"{args.config}: board.uri: {error}", file=sys.stderr)
+        board = open_board(config, args.config)
+    except SetupError as error:
+        print(str(error), file=sys.stderr)
         return EXIT_BAD_INPUT
-    radio = config.board.radio
-    node_id = config.drone.node_id
-    board = BoardLink(transport, node_id=node_id,
-                      radio=None if radio is None else (lambda current: radio.apply(current, node_id)),
-                      hello_timeout_s=config.board.hello_timeout_s)
-    from uwbswarm.record import Recorder
-
-    log_dir = Path(config.log.dir)
     try:
-        log_dir.mkdir(parents=True, exist_ok=True)
-        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
-        recorder = Recorder(log_dir / f"{config.drone.name}-gcs-{stamp}.mcap", drone_id=node_id,
-                            flush_every_s=config.log.flush_every_s, rotate_after_s=config.log.rotate_every_s,
-                            metadata={"config": str(args.config), "name": config.drone.name, "console": "gcs",
-                                      "script": str(args.script or "")})
-    except OSError as error:
-        print(f"{args.config}: log.dir: cannot write logs in {log_dir}: {error.strerror or error}",
-              file=sys.stderr)
+        recorder = open_recorder(config, args.config, suffix="-gcs", console="gcs",
+                                 script=str(args.script or ""))
+    except SetupError as error:
+        print(str(error), file=sys.stderr)
         board.close()
         return EXIT_BAD_INPUT
     mode = args.status or ("table" if sys.stdout.isatty() else "lines")

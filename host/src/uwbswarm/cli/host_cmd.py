@@ -66,9 +66,46 @@ def transport_from_config(config: Any, clock_us: Any) -> Any:
     raise ValueError(f"board.uri: no transport for {uri!r}")
 
 
-def run(args: argparse.Namespace) -> int:
+class SetupError(Exception):
+    """What keeps the daemon from starting, in words for stderr (exit 2)."""
+
+
+def open_board(config: Any, config_path: str) -> Any:
+    """The BoardLink the config asks for (nothing opened yet: it connects on its first poll)."""
     from uwbswarm.daemon.board_link import BoardLink
     from uwbswarm.daemon.board_uri import BoardUriError
+
+    def clock_us() -> int:
+        return int(time.monotonic() * 1e6)
+
+    try:
+        transport = transport_from_config(config, clock_us)
+    except (BoardUriError, OSError, ValueError) as error:
+        raise SetupError(f"{config_path}: board.uri: {error}") from None
+    radio = config.board.radio
+    node_id = config.drone.node_id
+    return BoardLink(transport, node_id=node_id,
+                     radio=None if radio is None else (lambda current: radio.apply(current, node_id)),
+                     hello_timeout_s=config.board.hello_timeout_s)
+
+
+def open_recorder(config: Any, config_path: str, *, suffix: str = "", **metadata: str) -> Any:
+    """The MCAP log in log.dir, named after the node and the start time (wall clock: a name)."""
+    from uwbswarm.record import Recorder
+
+    log_dir = Path(config.log.dir)
+    try:
+        log_dir.mkdir(parents=True, exist_ok=True)
+        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+        return Recorder(log_dir / f"{config.drone.name}{suffix}-{stamp}.mcap", drone_id=config.drone.node_id,
+                        flush_every_s=config.log.flush_every_s, rotate_after_s=config.log.rotate_every_s,
+                        metadata={"config": str(config_path), "name": config.drone.name, **metadata})
+    except OSError as error:
+        raise SetupError(f"{config_path}: log.dir: cannot write logs in {log_dir}: "
+                         f"{error.strerror or error}") from None
+
+
+def run(args: argparse.Namespace) -> int:
     from uwbswarm.daemon.config import ConfigError, load_config
     from uwbswarm.daemon.daemon import Daemon
     from uwbswarm.daemon.runner import run as run_loop
@@ -83,19 +120,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.config}: configuration OK (node {config.drone.node_id}, board {config.board.uri_text})")
         return 0
 
-    def clock_us() -> int:
-        return int(time.monotonic() * 1e6)
-
     try:
-        transport = transport_from_config(config, clock_us)
-    except (BoardUriError, OSError, ValueError) as error:
-        print(f"{args.config}: board.uri: {error}", file=sys.stderr)
+        board = open_board(config, args.config)
+        recorder = open_recorder(config, args.config)
+    except SetupError as error:
+        print(str(error), file=sys.stderr)
         return EXIT_BAD_INPUT
-    radio = config.board.radio
-    node_id = config.drone.node_id
-    board = BoardLink(transport, node_id=node_id,
-                      radio=None if radio is None else (lambda current: radio.apply(current, node_id)),
-                      hello_timeout_s=config.board.hello_timeout_s)
     now_s = time.monotonic()
     fc = None
     fcc = config.flight_controller
@@ -108,19 +138,6 @@ def run(args: argparse.Namespace) -> int:
                                   signing_unix_time_s=time.time(), now_s=now_s,
                                   telemetry_rate_hz=fcc.telemetry_rate_hz,
                                   heartbeat_timeout_s=fcc.heartbeat_timeout_s)
-    from uwbswarm.record import Recorder
-
-    log_dir = Path(config.log.dir)
-    try:
-        log_dir.mkdir(parents=True, exist_ok=True)
-        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
-        recorder = Recorder(log_dir / f"{config.drone.name}-{stamp}.mcap", drone_id=config.drone.node_id,
-                            flush_every_s=config.log.flush_every_s, rotate_after_s=config.log.rotate_every_s,
-                            metadata={"config": str(args.config), "name": config.drone.name})
-    except OSError as error:
-        print(f"{args.config}: log.dir: cannot write logs in {log_dir}: {error.strerror or error}",
-              file=sys.stderr)
-        return EXIT_BAD_INPUT
     mode = args.status or config.log.status
     if mode == "auto":
         mode = "table" if sys.stdout.isatty() else "lines"
