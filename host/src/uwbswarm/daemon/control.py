@@ -43,12 +43,6 @@ class Estimate:
     inputs: dict[str, Any] = field(default_factory=dict)   # localize's keyword arguments, for the log
     solution: Solution | None = None
 
-    def position_of(self, node_id: int) -> NDArray[np.float64] | None:
-        if node_id not in self.node_ids:
-            return None
-        p = self.positions_enu_m[self.node_ids.index(node_id)]
-        return p if np.isfinite(p).all() else None
-
 
 class SwarmEstimator:
     def __init__(self, own_id: int, anchors_enu_m: Mapping[int, NDArray[np.float64]], *,

@@ -25,7 +25,6 @@ from uwbswarm_protocol import (
     DroneState,
     GpsFix,
     HealthFlags,
-    Hello,
     Log,
     PeerStates,
     RangingReport,
@@ -88,6 +87,7 @@ class Mission:
     operation: Any = None
     hold_fc_enu_m: NDArray[np.float64] | None = None
     hold_at_next_fix: bool = False
+    takeoff_alt_m: float | None = None
     swarm_plan: Any = None              # uwbswarm.swarm.PlanMessage being flown
     swarm_plan_start_enu_m: NDArray[np.float64] | None = None
 
@@ -130,15 +130,12 @@ class Daemon:
         self.last_setpoint: dict[str, Any] | None = None
         self.cycles = 0
         self.setpoints_sent = 0
-        self.stale_setpoints_refused = 0
-        self.latencies_s: list[float] = []     # range arrival -> setpoint using it
         self._last_cycle_s = float("-inf")
         self._report_pending = False
         self._last_setpoint_s = float("-inf")
         self._last_setpoint_args: tuple[Any, ...] | None = None
         self._last_setpoint_data_s = float("-inf")  # when the data of the last setpoint was taken
         self._next_extnav_s = float("-inf")
-        self._newest_range_arrival_s: float | None = None
         self._fc_regained = False
         self._extnav_resets = 0
         self._extnav_gap = False
@@ -160,7 +157,6 @@ class Daemon:
         self.coordinator = Coordinator(settings.node_id, self.limits)
         self._send_seq = 0
         self._breach_pairs: list[tuple[int, int]] = []
-        self.coordinator_plan_nodes: tuple[int, ...] = ()
         self.plan_targets: dict[int, Any] = {}  # node -> ENU target of the plan last heard
         self._offboard_requested = False
         self._origin_op: Any = None
@@ -232,7 +228,7 @@ class Daemon:
         self.mission.phase = "taking_off"
         self.mission.hover_enu_m = None
         self.event(now_s, "info", f"taking off to {altitude_m:g} m")
-        self._takeoff_alt_m = altitude_m
+        self.mission.takeoff_alt_m = altitude_m
 
     def land(self, now_s: float, why: str = "commanded") -> None:
         """Land where it is. Refused only when the copter is on the ground, disarmed, or already
@@ -461,14 +457,13 @@ class Daemon:
         swarm_now = self._swarm_now(now_s)
         if swarm_now is None:
             return
-        self.coordinator_plan_nodes = self.coordinator.plan.node_ids if self.coordinator.plan else ()
+        before = self.coordinator.plan.node_ids if self.coordinator.plan else ()
         try:
             plan = self.coordinator.on_membership(self.live_set(now_s), self._estimates(), swarm_now)
         except PlanRefusedError as error:
             self.event(now_s, "warning", f"leader: {error}")
             return
         if plan is not None:
-            before = self.coordinator_plan_nodes
             lost = sorted(set(before) - set(plan.node_ids))
             self.event(now_s, "warning" if lost else "info",
                        f"leader: the swarm changed{f' (lost {lost})' if lost else ''}: re-forming")
@@ -562,7 +557,6 @@ class Daemon:
         elif isinstance(message, RangingReport):
             self.table.add_report(message)
             if message.ranges:
-                self._newest_range_arrival_s = now_s
                 self._report_pending = True
             self._send_state(now_s)
         elif isinstance(message, RelayedRanges):
@@ -573,8 +567,6 @@ class Daemon:
             self._on_command(now_s, message)
         elif isinstance(message, Log):
             self.event(now_s, message.level.name.lower(), f"board log: {message.text}")
-        elif isinstance(message, Hello):
-            pass
 
     # ------------------------------------------------------------------ flight controller
 
@@ -712,7 +704,7 @@ class Daemon:
             self._log_deferred_estimate(now_s)
             return
         fc_enu = self._fc_enu()
-        if not fresh and self._extnav_resets_sent():
+        if not fresh and self._extnav_started():
             self._extnav_gap = True
         if fresh and self.estimate is not None and self.estimate.own_enu_m is not None:
             if fc_enu is not None and self._fc_fresh(now_s):
@@ -750,7 +742,7 @@ class Daemon:
         if estimate is not None:
             self._log_estimate(now_s, estimate)
 
-    def _extnav_resets_sent(self) -> bool:
+    def _extnav_started(self) -> bool:
         return self._origin_op is not None and self._origin_op.state == "done"
 
     def _external_nav(self, now_s: float, estimate: Estimate) -> None:
@@ -798,7 +790,8 @@ class Daemon:
             m.hover_enu_m = self.estimate.own_enu_m.copy()
         if m.hover_enu_m is None and self.estimate is not None and self.estimate.own_enu_m is not None:
             m.hover_enu_m = self.estimate.own_enu_m.copy()
-            m.hover_enu_m[2] = m.home_up_m + getattr(self, "_takeoff_alt_m", m.hover_enu_m[2])
+            if m.takeoff_alt_m is not None:
+                m.hover_enu_m[2] = m.home_up_m + m.takeoff_alt_m
         if m.hover_enu_m is None:
             return None
         return m.hover_enu_m, np.zeros(3)
@@ -820,7 +813,6 @@ class Daemon:
             if hold is None:
                 return
             self.mission.hold_fc_enu_m = hold
-            self.stale_setpoints_refused += 1
             why = self.watchdog.why or ("separation breach predicted" if breach else "")
             self._send_setpoint(now_s, hold, None, reason=f"hold: {why}",
                                 data_age_s=float("-inf"))
@@ -838,8 +830,6 @@ class Daemon:
             self.log("/formation/error", now_s, {"node_id": self.settings.node_id,
                 "error_m": float(np.linalg.norm(position - self.estimate.own_enu_m)),
                 "target_enu_m": position.tolist(), "estimate_enu_m": self.estimate.own_enu_m.tolist()})
-        if self._newest_range_arrival_s is not None:
-            self.latencies_s.append(now_s - self._newest_range_arrival_s)
 
     def _watch_acceptance(self, now_s: float) -> None:
         """Setpoints are plain messages, never acknowledged: whether the flight controller takes

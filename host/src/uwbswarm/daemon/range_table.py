@@ -62,7 +62,6 @@ class RangeTable:
         self.pairs: dict[tuple[int, int], RangeEntry] = {}
         self.peers: dict[int, PeerState] = {}
         self.heard_s: dict[int, float] = {}   # node -> swarm time of its latest range or state
-        self.newest_swarm_s = float("-inf")
         self.rejected = 0
 
     def clear(self) -> None:
@@ -70,7 +69,6 @@ class RangeTable:
         self.pairs.clear()
         self.peers.clear()
         self.heard_s.clear()
-        self.newest_swarm_s = float("-inf")
 
     def _put(self, a: int, b: int, entry: RangeEntry, message_swarm_s: float) -> None:
         # a distance belongs to the message's round or before it; one stamped later would pin
@@ -84,7 +82,6 @@ class RangeTable:
             self.pairs[key] = entry
         for node in key:
             self.heard_s[node] = max(self.heard_s.get(node, float("-inf")), entry.swarm_s)
-        self.newest_swarm_s = max(self.newest_swarm_s, entry.swarm_s)
 
     def add_report(self, report: RangingReport) -> None:
         base_s = report.swarm_time_us * 1e-6
